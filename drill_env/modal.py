@@ -1,0 +1,423 @@
+"""Modal analysis and modal reduction of the drill-string model (paper section 3).
+
+* :func:`real_modes` - undamped modes at zero spin, K phi = lambda M phi (symmetric).
+* :func:`complex_modes` - modes of the spinning string from the first-order form of
+  M e'' + Omega G e' + K e = Q on y = {e, e'}:
+
+      A y' + B y = {Q, 0},   A = [[Omega G, M], [M, 0]],   B = [[K, 0], [0, -M]]
+
+  (the paper's eq. 23 is garbled; this is the standard form, REFERENCE.md).  A is not
+  symmetric because G is skew, so left and right eigenvectors differ.
+* :func:`campbell` - complex-mode frequencies over a range of spin speeds.
+* :class:`RealModalBasis`, :class:`ComplexModalBasis` - reduced-order bases with their
+  projection operators.
+
+Labels.  A mode's *kind* comes from its kinetic-energy fractions over the axial (u),
+lateral (v, w, theta_y, theta_z) and torsional (phi) DOFs: the largest wins.  A mode with
+|frequency| below ``RIGID_TOL_HZ`` is ``rigid``; a mode with a negative stiffness
+eigenvalue (the compressed bottom of the string buckled) is ``buckled`` and reported with
+frequency 0 and its growth rate sqrt(-lambda) (1/s).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+
+from .model import DrillStringModel
+
+KINDS = ("axial", "lateral", "torsional")
+RIGID_TOL_HZ = 1e-4
+"""Modes below this frequency (Hz) and above -this growth rate are rigid-body modes."""
+
+
+def _energy_fractions(model: DrillStringModel, shapes: np.ndarray) -> np.ndarray:
+    """Kinetic-energy fraction of each kind (columns: axial, lateral, torsional) per mode."""
+    M = model.M.toarray()
+    out = np.zeros((shapes.shape[1], len(KINDS)))
+    for j, kind in enumerate(KINDS):
+        idx = np.flatnonzero(model.free_dof_kinds == kind)
+        if idx.size:
+            part = shapes[idx, :]
+            out[:, j] = np.real(np.einsum("im,ij,jm->m", part.conj(), M[np.ix_(idx, idx)], part))
+    total = out.sum(axis=1, keepdims=True)
+    return out / np.where(total > 0, total, 1.0)
+
+
+def _kind_from(fractions: np.ndarray) -> list[str]:
+    return [KINDS[int(np.argmax(f))] for f in fractions]
+
+
+@dataclass
+class RealModes:
+    """Undamped modes at zero spin, sorted by eigenvalue (buckled first, then ascending).
+
+    Attributes
+    ----------
+    eigenvalues_rad2_s2 : (m,) lambda = omega^2 (rad^2/s^2); negative for buckled modes.
+    shapes : (n_free, m) mass-normalised mode shapes (phi^T M phi = 1).
+    kinds : list of "axial", "lateral", "torsional", "rigid" or "buckled".
+    energy_fractions : (m, 3) kinetic-energy fractions (axial, lateral, torsional).
+    """
+
+    eigenvalues_rad2_s2: np.ndarray
+    shapes: np.ndarray
+    kinds: list[str]
+    energy_fractions: np.ndarray
+    model: DrillStringModel = field(repr=False)
+
+    @property
+    def frequencies_hz(self) -> np.ndarray:
+        """Natural frequencies (Hz); 0 for buckled modes."""
+        return np.sqrt(np.clip(self.eigenvalues_rad2_s2, 0.0, None)) / (2 * np.pi)
+
+    @property
+    def growth_rates_1_s(self) -> np.ndarray:
+        """Exponential growth rate sqrt(-lambda) of buckled modes (1/s); 0 otherwise."""
+        return np.sqrt(np.clip(-self.eigenvalues_rad2_s2, 0.0, None))
+
+    @property
+    def dominant_fraction(self) -> np.ndarray:
+        return self.energy_fractions.max(axis=1)
+
+    def __len__(self) -> int:
+        return int(self.eigenvalues_rad2_s2.shape[0])
+
+
+def _classify_real(lam: np.ndarray, fractions: np.ndarray) -> list[str]:
+    rigid_lam = (2 * np.pi * RIGID_TOL_HZ) ** 2
+    kinds = _kind_from(fractions)
+    out = []
+    for lam_i, kind in zip(lam, kinds):
+        if abs(lam_i) < rigid_lam:
+            out.append("rigid")
+        elif lam_i < 0:
+            out.append("buckled")
+        else:
+            out.append(kind)
+    return out
+
+
+def real_modes(model: DrillStringModel, count: int | None = None) -> RealModes:
+    """Undamped modes of the non-spinning string (dense symmetric generalised eigenproblem).
+
+    Parameters
+    ----------
+    model : DrillStringModel
+    count : int, optional
+        Keep the first ``count`` modes (all when None).
+    """
+    K = model.K.toarray()
+    M = model.M.toarray()
+    K = 0.5 * (K + K.T)
+    M = 0.5 * (M + M.T)
+    n = K.shape[0]
+    if count is not None:
+        if count < 1:
+            raise ValueError(f"count must be >= 1, got {count}")
+        count = min(int(count), n)
+        lam, vec = sla.eigh(K, M, subset_by_index=[0, count - 1])
+    else:
+        lam, vec = sla.eigh(K, M)
+    fractions = _energy_fractions(model, vec)
+    return RealModes(lam, vec, _classify_real(lam, fractions), fractions, model)
+
+
+def first_order_matrices(model: DrillStringModel, spin_rad_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Dense A, B of the first-order form on y = {e, e'} at spin speed Omega (rad/s)."""
+    M = model.M.toarray()
+    K = model.K.toarray()
+    G = model.G.toarray()
+    n = M.shape[0]
+    Z = np.zeros((n, n))
+    A = np.block([[spin_rad_s * G, M], [M, Z]])
+    B = np.block([[K, Z], [Z, -M]])
+    return A, B
+
+
+def _whirl(model: DrillStringModel, right: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Forward and backward whirl amplitudes of complex mode shapes (displacement part).
+
+    With v(t) = Re(v_hat e^{i w t}), w(t) = Re(w_hat e^{i w t}), the orbit r = v + i w
+    splits into a forward part |v_hat + i w_hat| (turning with the spin, about +x by the
+    right-hand rule) and a backward part |v_hat - i w_hat|.
+    """
+    n = model.n_dofs
+    forward = np.zeros(right.shape[1])
+    backward = np.zeros(right.shape[1])
+    nodes_v = {int(nd): i for i, (nd, nm) in enumerate(zip(model.free_dof_nodes, model.free_dof_names)) if nm == "v"}
+    nodes_w = {int(nd): i for i, (nd, nm) in enumerate(zip(model.free_dof_nodes, model.free_dof_names)) if nm == "w"}
+    both = sorted(set(nodes_v) & set(nodes_w))
+    if both:
+        iv = np.array([nodes_v[k] for k in both])
+        iw = np.array([nodes_w[k] for k in both])
+        v_hat = right[:n][iv]
+        w_hat = right[:n][iw]
+        forward = np.sum(np.abs(v_hat + 1j * w_hat) ** 2, axis=0)
+        backward = np.sum(np.abs(v_hat - 1j * w_hat) ** 2, axis=0)
+    return forward, backward
+
+
+@dataclass
+class ComplexModes:
+    """Modes of the spinning string: one entry per oscillatory pair or growing mode.
+
+    Attributes
+    ----------
+    spin_rad_s : spin speed Omega (rad/s).
+    eigenvalues : (m,) complex lambda (1/s) of the representative of each pair
+        (Im > 0, or the growing root of a real pair).
+    right, left : (2 n_free, 2m) right / left eigenvectors of *all* retained roots,
+        representatives first then their partners, normalised so that left^T A right = I.
+    partner : (m,) column of ``right`` holding each representative's partner root.
+    kinds : "axial", "lateral", "torsional", "rigid" or "buckled".
+    whirl : "forward", "backward" or None (non-lateral modes, or zero spin).
+    """
+
+    spin_rad_s: float
+    eigenvalues: np.ndarray
+    all_eigenvalues: np.ndarray
+    right: np.ndarray
+    left: np.ndarray
+    kinds: list[str]
+    whirl: list[str | None]
+    energy_fractions: np.ndarray
+    model: DrillStringModel = field(repr=False)
+
+    @property
+    def frequencies_hz(self) -> np.ndarray:
+        return np.abs(self.eigenvalues.imag) / (2 * np.pi)
+
+    @property
+    def growth_rates_1_s(self) -> np.ndarray:
+        return self.eigenvalues.real
+
+    def __len__(self) -> int:
+        return int(self.eigenvalues.shape[0])
+
+
+def complex_modes(model: DrillStringModel, spin_rad_s: float, count: int | None = None) -> ComplexModes:
+    """Complex modes of the string spinning at ``spin_rad_s`` (rad/s).
+
+    Solves (lambda A + B) r = 0 and l^T (lambda A + B) = 0.  Representatives are sorted by
+    frequency; growing (buckled) roots come first.  Rigid-body roots (lambda = 0, a
+    defective double root of the first-order form) are reported but carry no vectors
+    suited to projection.
+    """
+    spin_rad_s = float(spin_rad_s)
+    if not np.isfinite(spin_rad_s):
+        raise ValueError(f"spin_rad_s must be finite, got {spin_rad_s}")
+    A, B = first_order_matrices(model, spin_rad_s)
+    lam, vl, vr = sla.eig(-B, A, left=True, right=True)
+    finite = np.isfinite(lam)
+    lam, vl, vr = lam[finite], vl[:, finite], vr[:, finite]
+    scale = np.max(np.abs(lam)) if lam.size else 1.0
+    tol_im = max(2 * np.pi * RIGID_TOL_HZ, 1e-9 * scale)
+    rigid = np.abs(lam) < 2 * np.pi * RIGID_TOL_HZ
+    oscill = (lam.imag > tol_im) & ~rigid
+    growing = (np.abs(lam.imag) <= tol_im) & (lam.real > 0) & ~rigid
+    rep = np.flatnonzero(oscill | growing)
+    rigid_idx = np.flatnonzero(rigid)[::2]
+    # partners: complex conjugate for oscillatory roots, -lambda for real growing roots
+    used = set(rep.tolist()) | set(rigid_idx.tolist())
+    partners = []
+    for i in rep:
+        target = np.conj(lam[i]) if oscill[i] else -lam[i]
+        order = np.argsort(np.abs(lam - target))
+        j = next(int(k) for k in order if int(k) not in used)
+        used.add(j)
+        partners.append(j)
+    partners = np.array(partners, dtype=int)
+    # sort representatives: growing first (largest growth), then by frequency
+    key = np.where(growing[rep], -1e30 + (-lam[rep].real), np.abs(lam[rep].imag))
+    order = np.argsort(key, kind="stable")
+    rep, partners = rep[order], partners[order]
+    if count is not None:
+        if count < 1:
+            raise ValueError(f"count must be >= 1, got {count}")
+        rep, partners = rep[:count], partners[:count]
+    cols = np.concatenate([rep, partners])
+    R = vr[:, cols]
+    L = np.conj(vl[:, cols])
+    norm = np.einsum("im,ij,jm->m", L, A, R)
+    L = L / norm[None, :]
+    n = model.n_dofs
+    fractions = _energy_fractions(model, R[:n, : rep.size])
+    kinds = _kind_from(fractions)
+    kinds = ["buckled" if growing[i] else k for i, k in zip(rep, kinds)]
+    fwd, bwd = _whirl(model, R[:, : rep.size])
+    whirl: list[str | None] = []
+    for k, f, b in zip(kinds, fwd, bwd):
+        if spin_rad_s == 0.0 or k not in ("lateral", "buckled") or f + b == 0:
+            whirl.append(None)
+        else:
+            whirl.append("forward" if f > b else "backward")
+    n_rigid = rigid_idx.size
+    rigid_lam = lam[rigid_idx]
+    return ComplexModes(
+        spin_rad_s,
+        np.concatenate([rigid_lam, lam[rep]]) if n_rigid else lam[rep],
+        lam[cols],
+        R,
+        L,
+        (["rigid"] * n_rigid) + kinds,
+        ([None] * n_rigid) + whirl,
+        np.vstack([np.full((n_rigid, 3), np.nan), fractions]) if n_rigid else fractions,
+        model,
+    )
+
+
+@dataclass
+class CampbellDiagram:
+    """Frequencies (Hz) of the first modes against spin speed.
+
+    speeds_rad_s : (s,); frequencies_hz : (s, m); kinds, whirl : per speed, per mode.
+    """
+
+    speeds_rad_s: np.ndarray
+    frequencies_hz: np.ndarray
+    kinds: list[list[str]]
+    whirl: list[list[str | None]]
+
+
+def campbell(model: DrillStringModel, speeds_rad_s, count: int = 10) -> CampbellDiagram:
+    """Complex-mode frequencies at each spin speed (rad/s)."""
+    speeds = np.asarray(speeds_rad_s, dtype=float)
+    if speeds.ndim != 1 or speeds.size == 0 or not np.all(np.isfinite(speeds)):
+        raise ValueError("speeds_rad_s must be a non-empty 1-D array of finite speeds")
+    freqs = np.full((speeds.size, count), np.nan)
+    kinds, whirl = [], []
+    for i, s in enumerate(speeds):
+        cm = complex_modes(model, s, count=count)
+        m = min(count, len(cm))
+        freqs[i, :m] = cm.frequencies_hz[:m]
+        kinds.append(cm.kinds[:m])
+        whirl.append(cm.whirl[:m])
+    return CampbellDiagram(speeds, freqs, kinds, whirl)
+
+
+# ---------------------------------------------------------------- reduction
+def select_modes(kinds: list[str], count: int | None = None, per_kind: dict[str, int] | None = None) -> np.ndarray:
+    """Indices of the modes to keep: the first ``count``, or ``per_kind[k]`` of each kind.
+
+    Rigid and buckled modes count as their own kinds in ``per_kind``.
+    """
+    if (count is None) == (per_kind is None):
+        raise ValueError("give exactly one of count or per_kind")
+    if count is not None:
+        if count < 1 or count > len(kinds):
+            raise ValueError(f"count must be in [1, {len(kinds)}], got {count}")
+        return np.arange(count)
+    chosen = []
+    for kind, n in per_kind.items():
+        if kind not in KINDS + ("rigid", "buckled"):
+            raise ValueError(f"per_kind keys must be among {KINDS + ('rigid', 'buckled')}, got {kind!r}")
+        idx = [i for i, k in enumerate(kinds) if k == kind][: int(n)]
+        if len(idx) < n:
+            raise ValueError(f"asked for {n} {kind} modes, only {len(idx)} available")
+        chosen.extend(idx)
+    return np.array(sorted(chosen), dtype=int)
+
+
+@dataclass
+class RealModalBasis:
+    """Reduced basis of real, mass-normalised modes: e = Phi q.
+
+    Attributes
+    ----------
+    shapes : (n_free, m) Phi with Phi^T M Phi = I.
+    eigenvalues_rad2_s2 : (m,) omega^2, so that Phi^T K Phi = diag(eigenvalues).
+    kinds : kinds of the kept modes.
+    """
+
+    shapes: np.ndarray
+    eigenvalues_rad2_s2: np.ndarray
+    kinds: list[str]
+    M: np.ndarray
+    K: np.ndarray
+    G: np.ndarray
+
+    @classmethod
+    def from_modes(cls, modes: RealModes, count: int | None = None, per_kind: dict[str, int] | None = None):
+        idx = select_modes(modes.kinds, count=count, per_kind=per_kind)
+        phi = modes.shapes[:, idx]
+        model = modes.model
+        return cls(
+            phi,
+            modes.eigenvalues_rad2_s2[idx],
+            [modes.kinds[i] for i in idx],
+            phi.T @ (model.M @ phi),
+            phi.T @ (model.K @ phi),
+            phi.T @ (model.G @ phi),
+        )
+
+    @property
+    def n_modes(self) -> int:
+        return int(self.shapes.shape[1])
+
+    def project_force(self, q_free: np.ndarray) -> np.ndarray:
+        """Modal force Phi^T Q."""
+        return np.asarray(q_free) @ self.shapes
+
+    def to_physical(self, modal: np.ndarray) -> np.ndarray:
+        """e = Phi q (last axis modal coordinates)."""
+        return np.asarray(modal) @ self.shapes.T
+
+    def to_modal(self, e_free: np.ndarray, mass: np.ndarray | None = None) -> np.ndarray:
+        """q = Phi^T M e (least-squares projection in the mass metric)."""
+        raise_if = mass is None
+        if raise_if:
+            raise ValueError("to_modal needs the mass matrix: pass mass=model.M")
+        return (np.asarray(e_free) @ (mass @ self.shapes))
+
+
+@dataclass
+class ComplexModalBasis:
+    """Reduced first-order basis: y = R z, z' = diag(lambda) z + L^T {Q, 0}.
+
+    Attributes
+    ----------
+    eigenvalues : (2m,) complex roots kept (each with its partner root).
+    right, left : (2 n_free, 2m), normalised so that left^T A right = I and
+        left^T B right = -diag(eigenvalues).
+    """
+
+    eigenvalues: np.ndarray
+    right: np.ndarray
+    left: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+
+    @classmethod
+    def from_modes(cls, modes: ComplexModes, count: int | None = None, per_kind: dict[str, int] | None = None):
+        n_rigid = sum(1 for k in modes.kinds if k == "rigid")
+        kinds = [k for k in modes.kinds if k != "rigid"]
+        idx = select_modes(kinds, count=count, per_kind=per_kind)
+        m = len(kinds)
+        cols = np.concatenate([idx, idx + m])
+        A, B = first_order_matrices(modes.model, modes.spin_rad_s)
+        del n_rigid
+        return cls(modes.all_eigenvalues[cols], modes.right[:, cols], modes.left[:, cols], A, B)
+
+    @property
+    def n_states(self) -> int:
+        return int(self.eigenvalues.shape[0])
+
+    def state_matrix(self) -> np.ndarray:
+        """L^T A^{-1}... the reduced operator: z' = Lambda z + input; returns Lambda (diagonal)."""
+        return np.diag(self.eigenvalues)
+
+    def project_force(self, q_free: np.ndarray) -> np.ndarray:
+        """Modal input L^T {Q, 0} for a generalised force Q on the free DOFs."""
+        n = self.right.shape[0] // 2
+        return self.left[:n].T @ np.asarray(q_free)
+
+    def to_modal(self, y: np.ndarray) -> np.ndarray:
+        """z = L^T A y (exact for y in the span of the kept modes)."""
+        return self.left.T @ (self.A @ np.asarray(y))
+
+    def to_physical(self, z: np.ndarray) -> np.ndarray:
+        """y = Re(R z): displacements then velocities of the free DOFs."""
+        return np.real(self.right @ np.asarray(z))
