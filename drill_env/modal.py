@@ -188,10 +188,13 @@ class ComplexModes:
 
     @property
     def frequencies_hz(self) -> np.ndarray:
-        return np.abs(self.eigenvalues.imag) / (2 * np.pi)
+        """Damped natural frequencies |Im lambda| / 2 pi (Hz); 0 for buckled (real) roots."""
+        freq = np.abs(self.eigenvalues.imag) / (2 * np.pi)
+        return np.where(np.array(self.kinds) == "buckled", 0.0, freq)
 
     @property
     def growth_rates_1_s(self) -> np.ndarray:
+        """Re lambda (1/s): > 0 for buckled modes, ~0 for the undamped oscillatory ones."""
         return self.eigenvalues.real
 
     def __len__(self) -> int:
@@ -250,7 +253,7 @@ def complex_modes(model: DrillStringModel, spin_rad_s: float, count: int | None 
     fwd, bwd = _whirl(model, R[:, : rep.size])
     whirl: list[str | None] = []
     for k, f, b in zip(kinds, fwd, bwd):
-        if spin_rad_s == 0.0 or k not in ("lateral", "buckled") or f + b == 0:
+        if spin_rad_s == 0.0 or k != "lateral" or f + b == 0:
             whirl.append(None)
         else:
             whirl.append("forward" if f > b else "backward")

@@ -1,0 +1,218 @@
+"""The ``drill-env`` command line.
+
+Subcommands
+-----------
+modes
+    Natural frequencies and mode kinds of a drill string (real modes at zero spin,
+    complex modes with whirl direction when ``--spin-rpm`` > 0).
+
+rpm and kN appear only here; everything below this module is SI.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+import numpy as np
+
+from .config import (
+    BIT_AXIAL_CHOICES,
+    BIT_LATERAL_CHOICES,
+    TOP_AXIAL_CHOICES,
+    TOP_TORSION_CHOICES,
+    BitRockConfig,
+    BoundaryConditions,
+    GravityConfig,
+    PRESETS,
+)
+from .modal import KINDS, campbell, complex_modes, real_modes
+from .model import DrillStringModel
+
+RPM_TO_RAD_S = 2.0 * math.pi / 60.0
+
+
+class CliError(Exception):
+    """A user error: printed on one line, exit status 2."""
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {value}")
+    return value
+
+
+def _finite_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def _non_negative_float(text: str) -> float:
+    value = _finite_float(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {value:g}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="drill-env",
+        description="Finite-element drillstring model (Khulief et al. 2007) for stick-slip research.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    modes = sub.add_parser(
+        "modes",
+        help="natural frequencies, mode kinds and whirl of a drill string",
+        description="Natural frequencies of the drill string: real modes at zero spin, complex "
+        "modes (with forward/backward whirl) when --spin-rpm > 0. Buckled modes (negative "
+        "stiffness in the compressed bottom of the string) are reported with their growth rate.",
+    )
+    modes.add_argument("--preset", choices=sorted(PRESETS), default="khulief2007", help="built-in drill string")
+    modes.add_argument("--elements-pipe", type=_positive_int, default=20, help="elements in the drill pipe (default 20)")
+    modes.add_argument("--elements-collar", type=_positive_int, default=4, help="elements in the drill collar (default 4)")
+    modes.add_argument("--spin-rpm", type=_non_negative_float, default=0.0, help="spin speed (rpm); > 0 gives complex modes")
+    modes.add_argument("--no-gravity", action="store_true", help="no axial force field (neither weight nor WOB)")
+    modes.add_argument("--wob-kn", type=_non_negative_float, default=None, help="weight on bit (kN; preset default 100)")
+    modes.add_argument("--count", type=_positive_int, default=10, help="number of modes to list (default 10)")
+    modes.add_argument("--top-lateral", choices=("clamped", "pinned"), default="clamped")
+    modes.add_argument("--bit-lateral", choices=BIT_LATERAL_CHOICES, default="pinned")
+    modes.add_argument("--top-axial", choices=TOP_AXIAL_CHOICES, default="fixed")
+    modes.add_argument("--bit-axial", choices=BIT_AXIAL_CHOICES, default="spring")
+    modes.add_argument("--top-torsion", choices=TOP_TORSION_CHOICES, default="fixed",
+                       help="fixed: a rotary table that holds its speed (the paper's case)")
+    modes.add_argument("--stabilizer-m", type=_finite_float, action="append", default=[], metavar="H",
+                       help="lateral support (v = w = 0) at height H (m) above the bit; repeatable")
+    modes.add_argument("--json", action="store_true", help="print one JSON object to stdout")
+    modes.add_argument("--plot", metavar="FILE.png", default=None, help="save mode shapes (and a Campbell diagram with spin)")
+    modes.set_defaults(func=run_modes)
+    return parser
+
+
+def _config_from_args(args):
+    if args.no_gravity and args.wob_kn is not None:
+        raise CliError("--wob-kn has no effect with --no-gravity (the axial force field is removed); give one or the other")
+    factory = PRESETS[args.preset]
+    boundary = BoundaryConditions(
+        top_lateral=args.top_lateral,
+        top_axial=args.top_axial,
+        top_torsion=args.top_torsion,
+        bit_lateral=args.bit_lateral,
+        bit_axial=args.bit_axial,
+        stabilizer_heights_m=tuple(args.stabilizer_m),
+    )
+    bit = BitRockConfig() if args.wob_kn is None else BitRockConfig(mean_wob_n=args.wob_kn * 1e3)
+    gravity = GravityConfig(enabled=not args.no_gravity)
+    return factory(
+        elements_pipe=args.elements_pipe,
+        elements_collar=args.elements_collar,
+        boundary=boundary,
+        gravity=gravity,
+        bit=bit,
+    )
+
+
+def modes_report(model: DrillStringModel, spin_rad_s: float, count: int) -> dict:
+    """The ``drill-env modes --json`` object (frequencies in Hz, forces in N)."""
+    if spin_rad_s > 0:
+        result = complex_modes(model, spin_rad_s)
+        freqs, growth = result.frequencies_hz, result.growth_rates_1_s
+        kinds, whirl, fractions = result.kinds, result.whirl, result.energy_fractions
+    else:
+        result = real_modes(model)
+        freqs, growth = result.frequencies_hz, result.growth_rates_1_s
+        kinds, whirl, fractions = result.kinds, [None] * len(result), result.energy_fractions
+    entries = []
+    for i in range(len(kinds)):
+        entry = {"index": i + 1, "frequency_hz": float(freqs[i]), "kind": kinds[i], "whirl": whirl[i]}
+        if kinds[i] == "buckled":
+            entry["growth_rate_1_s"] = float(growth[i])
+        if np.all(np.isfinite(fractions[i])):
+            entry["energy_fractions"] = {k: round(float(f), 6) for k, f in zip(KINDS, fractions[i])}
+        entries.append(entry)
+    lowest = {}
+    for kind in KINDS:
+        hits = [e for e in entries if e["kind"] == kind]
+        lowest[kind] = hits[0]["frequency_hz"] if hits else None
+    neutral = model.gravity.neutral_point_m_above_bit
+    return {
+        "dofs": int(model.n_dofs),
+        "hook_load_n": float(model.gravity.hook_load_n),
+        "neutral_point_m_above_bit": None if neutral is None else float(neutral),
+        "spin_rpm": spin_rad_s / RPM_TO_RAD_S,
+        "lowest_frequency_hz_by_kind": lowest,
+        "modes": entries[:count],
+        "_all_modes": result,
+    }
+
+
+def _print_table(report: dict, model: DrillStringModel, out) -> None:
+    neutral = report["neutral_point_m_above_bit"]
+    print(f"drill string: {model.describe()}", file=out)
+    print(f"hook load: {report['hook_load_n'] / 1e3:.1f} kN; neutral point: "
+          + ("none in the string" if neutral is None else f"{neutral:.1f} m above the bit"), file=out)
+    print(f"spin: {report['spin_rpm']:.1f} rpm", file=out)
+    print(f"{'index':>5}  {'frequency (Hz)':>14}  {'kind':<10} {'whirl':<8} note", file=out)
+    for m in report["modes"]:
+        note = f"growth rate {m['growth_rate_1_s']:.4g} 1/s (unstable)" if m["kind"] == "buckled" else ""
+        print(f"{m['index']:>5}  {m['frequency_hz']:>14.5f}  {m['kind']:<10} {m['whirl'] or '-':<8} {note}", file=out)
+    lowest = ", ".join(
+        f"{k} {v:.4f} Hz" if v is not None else f"{k} none" for k, v in report["lowest_frequency_hz_by_kind"].items()
+    )
+    print(f"lowest by kind: {lowest}", file=out)
+
+
+def run_modes(args, out=sys.stdout) -> int:
+    config = _config_from_args(args)
+    model = DrillStringModel(config)
+    spin = args.spin_rpm * RPM_TO_RAD_S
+    report = modes_report(model, spin, args.count)
+    result = report.pop("_all_modes")
+    if args.plot:
+        from .plotting import plot_campbell, plot_mode_shapes
+
+        n_show = min(args.count, 6)
+        if spin > 0:
+            shapes = result.right[:, : len(result)]
+            n_rigid = sum(1 for k in result.kinds if k == "rigid")
+            kinds = [k for k in result.kinds if k != "rigid"]
+            freqs = result.frequencies_hz[n_rigid:]
+            plot_mode_shapes(model, shapes, freqs, kinds, args.plot, n_show)
+            speeds = np.linspace(0.0, spin, 21)
+            camp = campbell(model, speeds, count=min(max(args.count, 10), 16))
+            stem = args.plot[:-4] if args.plot.lower().endswith(".png") else args.plot
+            plot_campbell(camp, stem + "_campbell.png")
+        else:
+            plot_mode_shapes(model, result.shapes, result.frequencies_hz, result.kinds, args.plot, n_show)
+    if args.json:
+        json.dump(report, out)
+        out.write("\n")
+    else:
+        _print_table(report, model, out)
+        if args.plot:
+            print(f"plot written to {args.plot}", file=out)
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except (CliError, ValueError) as exc:
+        print(f"drill-env {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
