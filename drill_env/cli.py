@@ -172,7 +172,8 @@ def _print_table(report: dict, model: DrillStringModel, out) -> None:
     print(f"lowest by kind: {lowest}", file=out)
 
 
-def run_modes(args, out=sys.stdout) -> int:
+def run_modes(args, out=None) -> int:
+    out = sys.stdout if out is None else out
     config = _config_from_args(args)
     model = DrillStringModel(config)
     spin = args.spin_rpm * RPM_TO_RAD_S

@@ -1,0 +1,154 @@
+"""The ``drill-env modes`` command: its JSON contract, its errors, its plots."""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from drill_env.cli import main
+
+
+def run_cli(argv):
+    """Run the CLI in-process; return (exit status, stdout text)."""
+    out = io.StringIO()
+    old = sys.stdout
+    sys.stdout = out
+    try:
+        with pytest.raises(SystemExit) as info:
+            sys.exit(main(argv))
+    finally:
+        sys.stdout = old
+    return info.value.code, out.getvalue()
+
+
+def modes_json(*args):
+    code, text = run_cli(["modes", "--json", *args])
+    assert code == 0
+    return json.loads(text)
+
+
+def test_json_contract_on_the_preset():
+    report = modes_json("--count", "100")
+    assert set(report) >= {"dofs", "hook_load_n", "neutral_point_m_above_bit", "modes"}
+    assert report["dofs"] == 142  # 25 nodes x 6 - (6 at the clamped top + 2 at the pinned bit)
+    # hook load = string weight - WOB, independently of the code: rho g (A_pipe L_pipe + A_collar L_collar) - W0
+    a_pipe = math.pi / 4 * (0.127**2 - 0.095**2)
+    a_collar = math.pi / 4 * (0.2286**2 - 0.0762**2)
+    weight = 7850 * 9.80665 * (a_pipe * 1000 + a_collar * 200)
+    assert report["hook_load_n"] == pytest.approx(weight - 100e3, rel=1e-9)
+    assert report["neutral_point_m_above_bit"] == pytest.approx(100e3 / (7850 * 9.80665 * a_collar), rel=1e-9)
+    modes = report["modes"]
+    assert len(modes) == 100
+    assert [m["index"] for m in modes] == list(range(1, 101))
+    for m in modes:
+        assert set(m) >= {"index", "frequency_hz", "kind", "whirl"}
+        assert m["kind"] in {"axial", "torsional", "lateral", "rigid", "buckled"}
+        assert m["whirl"] is None  # no spin
+    # the buckled modes of the paper's string at W0 = 100 kN are reported, never dropped
+    buckled = [m for m in modes if m["kind"] == "buckled"]
+    assert len(buckled) == 2
+    assert all(m["frequency_hz"] == 0.0 and m["growth_rate_1_s"] > 0 for m in buckled)
+    kinds = {m["kind"] for m in modes}
+    assert {"torsional", "axial", "lateral"} <= kinds
+    freqs = [m["frequency_hz"] for m in modes if m["kind"] != "buckled"]
+    assert freqs == sorted(freqs)
+
+
+def test_spin_gives_whirl_labels_and_complex_frequencies():
+    report = modes_json("--spin-rpm", "110", "--count", "12", "--stabilizer-m", "200")
+    lateral = [m for m in report["modes"] if m["kind"] == "lateral"]
+    assert lateral and all(m["whirl"] in ("forward", "backward") for m in lateral)
+    assert {m["whirl"] for m in lateral} == {"forward", "backward"}
+    for m in report["modes"]:
+        if m["kind"] in ("axial", "torsional"):
+            assert m["whirl"] is None
+
+
+def test_no_gravity_removes_the_axial_field_and_the_buckling():
+    report = modes_json("--no-gravity", "--count", "5")
+    assert report["hook_load_n"] == 0.0
+    assert report["neutral_point_m_above_bit"] is None
+    assert all(m["kind"] != "buckled" for m in report["modes"])
+
+
+def test_stabilizer_at_the_joint_removes_the_buckled_mode():
+    report = modes_json("--stabilizer-m", "200", "--count", "5")
+    assert all(m["kind"] != "buckled" for m in report["modes"])
+    assert report["dofs"] == 140  # two more lateral DOFs held at the stabilizer node
+
+
+def test_wob_below_buckling_load_is_stable_and_lowers_the_neutral_point():
+    report = modes_json("--wob-kn", "50", "--count", "5")
+    assert all(m["kind"] != "buckled" for m in report["modes"])
+    assert report["neutral_point_m_above_bit"] == pytest.approx(
+        modes_json("--count", "1")["neutral_point_m_above_bit"] / 2, rel=1e-9
+    )
+
+
+def test_top_torsion_free_gives_a_rigid_mode():
+    report = modes_json("--top-torsion", "free", "--no-gravity", "--count", "3")
+    assert report["modes"][0]["kind"] == "rigid"
+    assert report["modes"][0]["frequency_hz"] == pytest.approx(0.0, abs=1e-3)
+
+
+def test_mesh_options_change_the_dof_count():
+    report = modes_json("--elements-pipe", "10", "--elements-collar", "2", "--count", "1")
+    assert report["dofs"] == 13 * 6 - 8
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["modes", "--elements-pipe", "0"],
+        ["modes", "--count", "-1"],
+        ["modes", "--stabilizer-m", "5000"],
+        ["modes", "--stabilizer-m", "-3"],
+        ["modes", "--no-gravity", "--wob-kn", "80"],
+        ["modes", "--spin-rpm", "nan"],
+        ["modes", "--bit-lateral", "glued"],
+        ["modes", "--wob-kn", "-5"],
+    ],
+)
+def test_invalid_input_exits_2_with_one_line(argv, capsys):
+    code, _ = run_cli(argv)
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err and "error" in err[-1]
+    assert "Traceback" not in "\n".join(err)
+
+
+def test_text_table_lists_the_modes():
+    code, text = run_cli(["modes", "--count", "4"])
+    assert code == 0
+    assert "hook load" in text and "buckled" in text
+    assert sum(1 for line in text.splitlines() if line.strip()[:1].isdigit()) == 4
+
+
+def test_plot_writes_png_files(tmp_path):
+    target = tmp_path / "modes.png"
+    code, _ = run_cli(["modes", "--count", "4", "--spin-rpm", "60", "--plot", str(target)])
+    assert code == 0
+    for path in (target, tmp_path / "modes_campbell.png"):
+        assert path.exists() and path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_module_entry_point_and_console_script():
+    cmd = [sys.executable, "-m", "drill_env", "modes", "--json", "--count", "2"]
+    done = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    assert json.loads(done.stdout)["dofs"] == 142
+    script = shutil.which("drill-env")
+    if script is not None:
+        done = subprocess.run([script, "modes", "--json", "--count", "2"], capture_output=True, text=True, check=True)
+        assert json.loads(done.stdout)["dofs"] == 142
+
+
+def test_physics_does_not_import_gymnasium():
+    code = "import sys, drill_env, drill_env.modal, drill_env.cli; print('gymnasium' in sys.modules)"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "False"
