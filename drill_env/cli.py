@@ -184,9 +184,10 @@ def run_modes(args, out=None) -> int:
 
         n_show = min(args.count, 6)
         if spin > 0:
-            shapes = result.right[:, : len(result)]
+            # rigid roots carry no vectors: columns of `right` start at the first non-rigid mode
             n_rigid = sum(1 for k in result.kinds if k == "rigid")
-            kinds = [k for k in result.kinds if k != "rigid"]
+            kinds = result.kinds[n_rigid:]
+            shapes = result.right[:, : len(kinds)]
             freqs = result.frequencies_hz[n_rigid:]
             plot_mode_shapes(model, shapes, freqs, kinds, args.plot, n_show)
             speeds = np.linspace(0.0, spin, 21)

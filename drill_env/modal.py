@@ -368,12 +368,12 @@ class RealModalBasis:
         """e = Phi q (last axis modal coordinates)."""
         return np.asarray(modal) @ self.shapes.T
 
-    def to_modal(self, e_free: np.ndarray, mass: np.ndarray | None = None) -> np.ndarray:
-        """q = Phi^T M e (least-squares projection in the mass metric)."""
-        raise_if = mass is None
-        if raise_if:
-            raise ValueError("to_modal needs the mass matrix: pass mass=model.M")
-        return (np.asarray(e_free) @ (mass @ self.shapes))
+    def to_modal(self, e_free: np.ndarray, mass) -> np.ndarray:
+        """q = Phi^T M e: the mass-metric projection of free-DOF vector(s) on the basis.
+
+        ``mass`` is the model's mass matrix (``model.M``); exact for e in the span of Phi.
+        """
+        return np.asarray(e_free) @ (mass @ self.shapes)
 
 
 @dataclass
@@ -395,13 +395,12 @@ class ComplexModalBasis:
 
     @classmethod
     def from_modes(cls, modes: ComplexModes, count: int | None = None, per_kind: dict[str, int] | None = None):
-        n_rigid = sum(1 for k in modes.kinds if k == "rigid")
+        # rigid roots are listed in modes.kinds but carry no vectors (defective double root)
         kinds = [k for k in modes.kinds if k != "rigid"]
         idx = select_modes(kinds, count=count, per_kind=per_kind)
         m = len(kinds)
         cols = np.concatenate([idx, idx + m])
         A, B = first_order_matrices(modes.model, modes.spin_rad_s)
-        del n_rigid
         return cls(modes.all_eigenvalues[cols], modes.right[:, cols], modes.left[:, cols], A, B)
 
     @property
@@ -409,7 +408,7 @@ class ComplexModalBasis:
         return int(self.eigenvalues.shape[0])
 
     def state_matrix(self) -> np.ndarray:
-        """L^T A^{-1}... the reduced operator: z' = Lambda z + input; returns Lambda (diagonal)."""
+        """The reduced operator Lambda = diag(eigenvalues) of z' = Lambda z + L^T {Q, 0}."""
         return np.diag(self.eigenvalues)
 
     def project_force(self, q_free: np.ndarray) -> np.ndarray:
