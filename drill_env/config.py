@@ -260,6 +260,8 @@ class BitRockConfig:
     friction_radius_m : float
         Effective friction radius R (m), > 0.  The paper writes TOB = mu_k WOB xi in newtons;
         its reported torque (~5000 N m) implies R = 1 m, the default.
+    bit_diameter_m : float
+        Bit (hole) diameter (m), > 0, for the mechanical specific energy; default 12 1/4 in.
     """
 
     mean_wob_n: float = 100e3
@@ -269,12 +271,13 @@ class BitRockConfig:
     alpha1: float = 2.0
     alpha2: float = 1.0
     friction_radius_m: float = 1.0
+    bit_diameter_m: float = 0.3112
 
     def __post_init__(self) -> None:
         owner = "BitRockConfig"
         for name in ("mean_wob_n", "depth_of_cut_m", "friction_coefficient", "alpha1", "alpha2"):
             object.__setattr__(self, name, _require_non_negative(owner, name, getattr(self, name)))
-        for name in ("formation_stiffness_n_m", "friction_radius_m"):
+        for name in ("formation_stiffness_n_m", "friction_radius_m", "bit_diameter_m"):
             object.__setattr__(self, name, _require_positive(owner, name, getattr(self, name)))
 
 

@@ -13,10 +13,14 @@
   projection operators.
 
 Labels.  A mode's *kind* comes from its kinetic-energy fractions over the axial (u),
-lateral (v, w, theta_y, theta_z) and torsional (phi) DOFs: the largest wins.  A mode with
-|frequency| below ``RIGID_TOL_HZ`` is ``rigid``; a mode with a negative stiffness
-eigenvalue (the compressed bottom of the string buckled) is ``buckled`` and reported with
-frequency 0 and its growth rate sqrt(-lambda) (1/s).
+lateral (v, w, theta_y, theta_z) and torsional (phi) DOFs: the largest wins.  ``rigid``
+modes are counted structurally, not by a frequency threshold: :func:`rigid_body_motions`
+lists the rigid motions (uniform axial translation, uniform twist, lateral translation
+and tilt in each plane) that the boundary conditions admit and that K maps to zero (a tilt
+in a tensioned string is a pendulum, not rigid); that many modes of smallest |lambda| are
+rigid.  A mode with a negative stiffness eigenvalue (the compressed bottom of the string
+buckled) is ``buckled`` and reported with frequency 0 and its growth rate sqrt(-lambda)
+(1/s).
 """
 
 from __future__ import annotations
@@ -29,8 +33,53 @@ import scipy.linalg as sla
 from .model import DrillStringModel
 
 KINDS = ("axial", "lateral", "torsional")
-RIGID_TOL_HZ = 1e-4
-"""Modes below this frequency (Hz) and above -this growth rate are rigid-body modes."""
+REAL_ROOT_TOL_HZ = 1e-4
+"""Complex roots with |Im lambda| / 2 pi below this (Hz) count as real (non-oscillating)."""
+RIGID_TOL_HZ = REAL_ROOT_TOL_HZ  # TEMPORARY alias while tests migrate
+
+
+def rigid_body_motions(model: DrillStringModel) -> np.ndarray:
+    """Rigid-body motions admitted by the boundary conditions, (n_free, n_rigid).
+
+    Candidates: uniform u, uniform phi, and in each lateral plane the motions
+    v = a + b x, theta_z = b (resp. w = a + b x, theta_y = -b).  A candidate is kept when
+    its constrained components vanish and K maps it to zero (relative to ||K||).
+    """
+    n_nodes = model.n_nodes
+    x = model.mesh.node_depth_m
+    full_candidates = []
+
+    def unit(name: str) -> np.ndarray:
+        vec = np.zeros(model.n_full)
+        vec[[model.full_dof_index(n, name) for n in range(n_nodes)]] = 1.0
+        return vec
+
+    full_candidates += [unit("u"), unit("phi")]
+    for disp, slope, sign in (("v", "theta_z", 1.0), ("w", "theta_y", -1.0)):
+        idx_d = [model.full_dof_index(n, disp) for n in range(n_nodes)]
+        idx_s = [model.full_dof_index(n, slope) for n in range(n_nodes)]
+        basis = []
+        for a, b in ((1.0, 0.0), (0.0, 1.0)):
+            vec = np.zeros(model.n_full)
+            vec[idx_d] = a + b * x
+            vec[idx_s] = sign * b
+            basis.append(vec)
+        basis = np.array(basis).T  # (n_full, 2)
+        cons = model.constrained_full_dofs
+        rows = basis[cons] if cons.size else np.zeros((0, 2))
+        _, sv, vt = np.linalg.svd(rows) if rows.shape[0] else (None, np.zeros(0), np.eye(2))
+        rank = int(np.sum(sv > 1e-12 * max(1.0, float(np.max(np.abs(x))))))
+        for coeffs in vt[rank:]:
+            full_candidates.append(basis @ coeffs)
+    kept = []
+    k_norm = float(abs(model.K).max()) if model.K.nnz else 1.0
+    for vec in full_candidates:
+        if np.any(np.abs(vec[model.constrained_full_dofs]) > 1e-12 * np.max(np.abs(vec))):
+            continue
+        free = vec[model.free_dofs]
+        if np.max(np.abs(model.K @ free)) <= 1e-9 * k_norm * np.max(np.abs(free)):
+            kept.append(free)
+    return np.array(kept).T if kept else np.zeros((model.n_dofs, 0))
 
 
 def _energy_fractions(model: DrillStringModel, shapes: np.ndarray) -> np.ndarray:
@@ -86,12 +135,12 @@ class RealModes:
         return int(self.eigenvalues_rad2_s2.shape[0])
 
 
-def _classify_real(lam: np.ndarray, fractions: np.ndarray) -> list[str]:
-    rigid_lam = (2 * np.pi * RIGID_TOL_HZ) ** 2
+def _classify_real(lam: np.ndarray, fractions: np.ndarray, n_rigid: int) -> list[str]:
     kinds = _kind_from(fractions)
+    rigid = set(np.argsort(np.abs(lam), kind="stable")[:n_rigid].tolist())
     out = []
-    for lam_i, kind in zip(lam, kinds):
-        if abs(lam_i) < rigid_lam:
+    for i, (lam_i, kind) in enumerate(zip(lam, kinds)):
+        if i in rigid:
             out.append("rigid")
         elif lam_i < 0:
             out.append("buckled")
@@ -122,7 +171,8 @@ def real_modes(model: DrillStringModel, count: int | None = None) -> RealModes:
     else:
         lam, vec = sla.eigh(K, M)
     fractions = _energy_fractions(model, vec)
-    return RealModes(lam, vec, _classify_real(lam, fractions), fractions, model)
+    n_rigid = rigid_body_motions(model).shape[1]
+    return RealModes(lam, vec, _classify_real(lam, fractions, n_rigid), fractions, model)
 
 
 def first_order_matrices(model: DrillStringModel, spin_rad_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -217,8 +267,10 @@ def complex_modes(model: DrillStringModel, spin_rad_s: float, count: int | None 
     finite = np.isfinite(lam)
     lam, vl, vr = lam[finite], vl[:, finite], vr[:, finite]
     scale = np.max(np.abs(lam)) if lam.size else 1.0
-    tol_im = max(2 * np.pi * RIGID_TOL_HZ, 1e-9 * scale)
-    rigid = np.abs(lam) < 2 * np.pi * RIGID_TOL_HZ
+    tol_im = max(2 * np.pi * REAL_ROOT_TOL_HZ, 1e-9 * scale)
+    n_rigid = rigid_body_motions(model).shape[1]
+    rigid = np.zeros(lam.shape, dtype=bool)
+    rigid[np.argsort(np.abs(lam), kind="stable")[: 2 * n_rigid]] = True
     oscill = (lam.imag > tol_im) & ~rigid
     growing = (np.abs(lam.imag) <= tol_im) & (lam.real > 0) & ~rigid
     rep = np.flatnonzero(oscill | growing)
