@@ -126,8 +126,12 @@ def modes_report(model: DrillStringModel, spin_rad_s: float, count: int) -> dict
     """The ``drill-env modes --json`` object (frequencies in Hz, forces in N)."""
     if spin_rad_s > 0:
         result = complex_modes(model, spin_rad_s)
-        freqs, growth = result.frequencies_hz, result.growth_rates_1_s
-        kinds, whirl, fractions = result.kinds, result.whirl, result.energy_fractions
+        r = result.n_rigid  # rigid roots carry no eigenpair: list them first, at zero frequency
+        freqs = np.concatenate([np.zeros(r), result.frequencies_hz])
+        growth = np.concatenate([np.zeros(r), result.growth_rates_1_s])
+        kinds = ["rigid"] * r + list(result.kinds)
+        whirl = [None] * r + list(result.whirl)
+        fractions = np.vstack([np.full((r, len(KINDS)), np.nan), result.energy_fractions])
     else:
         result = real_modes(model)
         freqs, growth = result.frequencies_hz, result.growth_rates_1_s
@@ -136,7 +140,12 @@ def modes_report(model: DrillStringModel, spin_rad_s: float, count: int) -> dict
     for i in range(len(kinds)):
         entry = {"index": i + 1, "frequency_hz": float(freqs[i]), "kind": kinds[i], "whirl": whirl[i]}
         if kinds[i] == "buckled":
+            # a buckled mode does not oscillate; with spin its roots sigma +/- i eps carry a slow
+            # gyroscopic precession eps, reported separately
+            entry["frequency_hz"] = 0.0
             entry["growth_rate_1_s"] = float(growth[i])
+            if spin_rad_s > 0:
+                entry["precession_hz"] = float(freqs[i])
         if np.all(np.isfinite(fractions[i])):
             entry["energy_fractions"] = {k: round(float(f), 6) for k, f in zip(KINDS, fractions[i])}
         entries.append(entry)
@@ -184,12 +193,8 @@ def run_modes(args, out=None) -> int:
 
         n_show = min(args.count, 6)
         if spin > 0:
-            # rigid roots carry no vectors: columns of `right` start at the first non-rigid mode
-            n_rigid = sum(1 for k in result.kinds if k == "rigid")
-            kinds = result.kinds[n_rigid:]
-            shapes = result.right[:, : len(kinds)]
-            freqs = result.frequencies_hz[n_rigid:]
-            plot_mode_shapes(model, shapes, freqs, kinds, args.plot, n_show)
+            shapes = result.right[:, : len(result)]
+            plot_mode_shapes(model, shapes, result.frequencies_hz, result.kinds, args.plot, n_show)
             speeds = np.linspace(0.0, spin, 21)
             camp = campbell(model, speeds, count=min(max(args.count, 10), 16))
             stem = args.plot[:-4] if args.plot.lower().endswith(".png") else args.plot

@@ -33,9 +33,6 @@ import scipy.linalg as sla
 from .model import DrillStringModel
 
 KINDS = ("axial", "lateral", "torsional")
-REAL_ROOT_TOL_HZ = 1e-4
-"""Complex roots with |Im lambda| / 2 pi below this (Hz) count as real (non-oscillating)."""
-RIGID_TOL_HZ = REAL_ROOT_TOL_HZ  # TEMPORARY alias while tests migrate
 
 
 def rigid_body_motions(model: DrillStringModel) -> np.ndarray:
@@ -212,18 +209,25 @@ def _whirl(model: DrillStringModel, right: np.ndarray) -> tuple[np.ndarray, np.n
 
 @dataclass
 class ComplexModes:
-    """Modes of the spinning string: one entry per oscillatory pair or growing mode.
+    """Modes of the spinning string: one entry per oscillatory pair or growing root.
 
     Attributes
     ----------
     spin_rad_s : spin speed Omega (rad/s).
-    eigenvalues : (m,) complex lambda (1/s) of the representative of each pair
-        (Im > 0, or the growing root of a real pair).
-    right, left : (2 n_free, 2m) right / left eigenvectors of *all* retained roots,
-        representatives first then their partners, normalised so that left^T A right = I.
-    partner : (m,) column of ``right`` holding each representative's partner root.
-    kinds : "axial", "lateral", "torsional", "rigid" or "buckled".
-    whirl : "forward", "backward" or None (non-lateral modes, or zero spin).
+    eigenvalues : (m,) complex lambda (1/s) of each mode's representative root: Im > 0 for
+        an oscillating mode, Re > 0 for a growing (buckled) one.
+    all_eigenvalues : (2m + k,) the roots of the columns of ``right`` / ``left``: the m
+        representatives, then their partners (the conjugate root of an oscillating mode,
+        the decaying mirror root -conj(lambda) of a growing one), then any k roots left
+        over (none for the undamped model).
+    right, left : (2 n_free, 2m + k) eigenvectors of those roots, normalised so that
+        left^T A right = I and left^T B right = -diag(all_eigenvalues).
+    kinds : (m,) "axial", "lateral", "torsional" or "buckled".
+    whirl : (m,) "forward", "backward" or None (non-lateral modes, or zero spin).
+    energy_fractions : (m, 3) kinetic-energy fractions (axial, lateral, torsional).
+    rigid_shapes : (n_free, r) rigid-body motions.  Their roots (lambda = 0) form a
+        defective double root of the first-order form, so they are listed here and not
+        among the eigenpairs above.
     """
 
     spin_rad_s: float
@@ -234,13 +238,17 @@ class ComplexModes:
     kinds: list[str]
     whirl: list[str | None]
     energy_fractions: np.ndarray
+    rigid_shapes: np.ndarray
     model: DrillStringModel = field(repr=False)
 
     @property
+    def n_rigid(self) -> int:
+        return int(self.rigid_shapes.shape[1])
+
+    @property
     def frequencies_hz(self) -> np.ndarray:
-        """Damped natural frequencies |Im lambda| / 2 pi (Hz); 0 for buckled (real) roots."""
-        freq = np.abs(self.eigenvalues.imag) / (2 * np.pi)
-        return np.where(np.array(self.kinds) == "buckled", 0.0, freq)
+        """Damped natural frequencies |Im lambda| / 2 pi (Hz); 0 for real (buckled) roots."""
+        return np.abs(self.eigenvalues.imag) / (2 * np.pi)
 
     @property
     def growth_rates_1_s(self) -> np.ndarray:
@@ -254,54 +262,68 @@ class ComplexModes:
 def complex_modes(model: DrillStringModel, spin_rad_s: float, count: int | None = None) -> ComplexModes:
     """Complex modes of the string spinning at ``spin_rad_s`` (rad/s).
 
-    Solves (lambda A + B) r = 0 and l^T (lambda A + B) = 0.  Representatives are sorted by
-    frequency; growing (buckled) roots come first.  Rigid-body roots (lambda = 0, a
-    defective double root of the first-order form) are reported but carry no vectors
-    suited to projection.
+    Solves (lambda A + B) r = 0 and l^T (lambda A + B) = 0.  Modes are sorted with the
+    growing (buckled) ones first, fastest growth first, then by frequency.  A root is
+    *growing* when Re lambda exceeds 1e-8 max|lambda| (round-off of the undamped roots is
+    far below).  Each growing root is a mode of its own: a buckled v/w pair gives two,
+    whose roots sigma +/- i eps differ by the slow gyroscopic precession eps; select both
+    members of such a pair in a reduced basis so that the response stays real.
+
+    Parameters
+    ----------
+    model : DrillStringModel
+    spin_rad_s : float
+        Spin speed Omega (rad/s), finite.
+    count : int, optional
+        Keep the first ``count`` modes (all when None).
     """
     spin_rad_s = float(spin_rad_s)
     if not np.isfinite(spin_rad_s):
         raise ValueError(f"spin_rad_s must be finite, got {spin_rad_s}")
+    if count is not None and count < 1:
+        raise ValueError(f"count must be >= 1, got {count}")
     A, B = first_order_matrices(model, spin_rad_s)
     lam, vl, vr = sla.eig(-B, A, left=True, right=True)
     finite = np.isfinite(lam)
     lam, vl, vr = lam[finite], vl[:, finite], vr[:, finite]
-    scale = np.max(np.abs(lam)) if lam.size else 1.0
-    tol_im = max(2 * np.pi * REAL_ROOT_TOL_HZ, 1e-9 * scale)
-    n_rigid = rigid_body_motions(model).shape[1]
+    scale = float(np.max(np.abs(lam))) if lam.size else 1.0
+    tol_im = 1e-9 * scale
+    tol_re = 1e-8 * scale
+    rigid_shapes = rigid_body_motions(model)
     rigid = np.zeros(lam.shape, dtype=bool)
-    rigid[np.argsort(np.abs(lam), kind="stable")[: 2 * n_rigid]] = True
-    oscill = (lam.imag > tol_im) & ~rigid
-    growing = (np.abs(lam.imag) <= tol_im) & (lam.real > 0) & ~rigid
-    rep = np.flatnonzero(oscill | growing)
-    rigid_idx = np.flatnonzero(rigid)[::2]
-    # partners: complex conjugate for oscillatory roots, -lambda for real growing roots
-    used = set(rep.tolist()) | set(rigid_idx.tolist())
+    rigid[np.argsort(np.abs(lam), kind="stable")[: 2 * rigid_shapes.shape[1]]] = True
+    growing_root = ~rigid & (lam.real > tol_re)
+    oscillating = ~rigid & ~growing_root & (np.abs(lam.real) <= tol_re) & (lam.imag > tol_im)
+    real_root = ~rigid & ~growing_root & (np.abs(lam.imag) <= tol_im) & (np.abs(lam.real) <= tol_re)
+    # representatives: every growing root (its partner is the decaying mirror root -conj(lambda)
+    # of the Hamiltonian quadruple), and the upper half-plane root of each oscillating pair
+    # (partner: its conjugate).  A near-zero real pair counts as oscillating at zero frequency.
+    rep = np.flatnonzero(growing_root | oscillating | (real_root & (lam.real >= 0)))
+    used = set(rep.tolist()) | set(np.flatnonzero(rigid).tolist())
     partners = []
     for i in rep:
-        target = np.conj(lam[i]) if oscill[i] else -lam[i]
+        target = -np.conj(lam[i]) if growing_root[i] or real_root[i] else np.conj(lam[i])
         order = np.argsort(np.abs(lam - target))
         j = next(int(k) for k in order if int(k) not in used)
         used.add(j)
         partners.append(j)
     partners = np.array(partners, dtype=int)
-    # sort representatives: growing first (largest growth), then by frequency
-    key = np.where(growing[rep], -1e30 + (-lam[rep].real), np.abs(lam[rep].imag))
+    growing = growing_root[rep]
+    key = np.where(growing, -1e30 - lam[rep].real, np.abs(lam[rep].imag))
     order = np.argsort(key, kind="stable")
-    rep, partners = rep[order], partners[order]
+    rep, partners, growing = rep[order], partners[order], growing[order]
+    leftover = np.array(sorted(set(range(lam.size)) - used), dtype=int)
     if count is not None:
-        if count < 1:
-            raise ValueError(f"count must be >= 1, got {count}")
-        rep, partners = rep[:count], partners[:count]
-    cols = np.concatenate([rep, partners])
+        rep, partners, growing = rep[:count], partners[:count], growing[:count]
+        leftover = leftover[:0]
+    cols = np.concatenate([rep, partners, leftover]).astype(int)
     R = vr[:, cols]
     L = np.conj(vl[:, cols])
     norm = np.einsum("im,ij,jm->m", L, A, R)
     L = L / norm[None, :]
     n = model.n_dofs
     fractions = _energy_fractions(model, R[:n, : rep.size])
-    kinds = _kind_from(fractions)
-    kinds = ["buckled" if growing[i] else k for i, k in zip(rep, kinds)]
+    kinds = ["buckled" if g else k for g, k in zip(growing, _kind_from(fractions))]
     fwd, bwd = _whirl(model, R[:, : rep.size])
     whirl: list[str | None] = []
     for k, f, b in zip(kinds, fwd, bwd):
@@ -309,19 +331,7 @@ def complex_modes(model: DrillStringModel, spin_rad_s: float, count: int | None 
             whirl.append(None)
         else:
             whirl.append("forward" if f > b else "backward")
-    n_rigid = rigid_idx.size
-    rigid_lam = lam[rigid_idx]
-    return ComplexModes(
-        spin_rad_s,
-        np.concatenate([rigid_lam, lam[rep]]) if n_rigid else lam[rep],
-        lam[cols],
-        R,
-        L,
-        (["rigid"] * n_rigid) + kinds,
-        ([None] * n_rigid) + whirl,
-        np.vstack([np.full((n_rigid, 3), np.nan), fractions]) if n_rigid else fractions,
-        model,
-    )
+    return ComplexModes(spin_rad_s, lam[rep], lam[cols], R, L, kinds, whirl, fractions, rigid_shapes, model)
 
 
 @dataclass
@@ -447,10 +457,8 @@ class ComplexModalBasis:
 
     @classmethod
     def from_modes(cls, modes: ComplexModes, count: int | None = None, per_kind: dict[str, int] | None = None):
-        # rigid roots are listed in modes.kinds but carry no vectors (defective double root)
-        kinds = [k for k in modes.kinds if k != "rigid"]
-        idx = select_modes(kinds, count=count, per_kind=per_kind)
-        m = len(kinds)
+        idx = select_modes(modes.kinds, count=count, per_kind=per_kind)
+        m = len(modes.kinds)
         cols = np.concatenate([idx, idx + m])
         A, B = first_order_matrices(modes.model, modes.spin_rad_s)
         return cls(modes.all_eigenvalues[cols], modes.right[:, cols], modes.left[:, cols], A, B)
