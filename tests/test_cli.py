@@ -152,3 +152,13 @@ def test_physics_does_not_import_gymnasium():
     code = "import sys, drill_env, drill_env.modal, drill_env.cli; print('gymnasium' in sys.modules)"
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert done.stdout.strip() == "False"
+
+
+def test_package_layout_is_importable():
+    import agents
+    import training
+
+    import drill_env
+
+    assert drill_env.__version__
+    assert agents.__doc__ and training.__doc__
