@@ -297,6 +297,12 @@ class TopDriveConfig:
         Motor torque limit (N m), > 0.
     max_speed_rad_s : float
         Speed limit (rad/s), > 0.
+    speed_kp_n_m_s, speed_ki_n_m : float or None
+        Gains of the drive's own speed controller, T = kp (w_set - w) + ki int (w_set - w) dt.
+        None (default): a *stiff* controller, kp = 20 zeta and ki = kp * 2 rad/s, with
+        zeta = J_pipe sqrt(G rho) the characteristic torsional impedance of the top
+        segment (N m s; 431 N m s for the paper's drill pipe).  A stiff drive reflects
+        torsional waves like a fixed end, as a rotary table does.
     """
 
     drive: str = "rotary-table"
@@ -304,13 +310,77 @@ class TopDriveConfig:
     inertia_kg_m2: float = 2900.0
     max_torque_n_m: float = 60e3
     max_speed_rad_s: float = 250.0 * 2.0 * math.pi / 60.0
+    speed_kp_n_m_s: float | None = None
+    speed_ki_n_m: float | None = None
 
     def __post_init__(self) -> None:
         owner = "TopDriveConfig"
+        for name in ("speed_kp_n_m_s", "speed_ki_n_m"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, _require_non_negative(owner, name, getattr(self, name)))
         _require_choice(owner, "drive", self.drive, ("rotary-table", "top-drive"))
         object.__setattr__(self, "speed_rad_s", _require_non_negative(owner, "speed_rad_s", self.speed_rad_s))
         for name in ("inertia_kg_m2", "max_torque_n_m", "max_speed_rad_s"):
             object.__setattr__(self, name, _require_positive(owner, name, getattr(self, name)))
+
+
+@dataclass(frozen=True)
+class DrawworksConfig:
+    """How a WOB set point reaches the bit: a first-order hook/draw-works lag with a rate limit.
+
+    Parameters
+    ----------
+    time_constant_s : float
+        Lag time constant (s), > 0.
+    rate_limit_n_s : float
+        Largest rate of change of the applied WOB (N/s), > 0.
+    """
+
+    time_constant_s: float = 2.0
+    rate_limit_n_s: float = 20e3
+
+    def __post_init__(self) -> None:
+        for name in ("time_constant_s", "rate_limit_n_s"):
+            object.__setattr__(self, name, _require_positive("DrawworksConfig", name, getattr(self, name)))
+
+
+@dataclass(frozen=True)
+class WallConfig:
+    """The wellbore wall: what holds a buckled or whirling string laterally.
+
+    A node whose lateral offset r = sqrt(v^2 + w^2) exceeds the radial clearance
+    c = (hole diameter - local outer diameter) / 2 is pushed back by a penalty force
+    k (r - c) (per node) along -r/|r|; optional Coulomb wall friction mu * F_n, regularised
+    over ``friction_speed_m_s`` of surface speed, resists the string's rotation with a
+    torque mu F_n OD/2.
+
+    Parameters
+    ----------
+    enabled : bool
+    hole_diameter_m : float
+        Wellbore diameter (m), > 0 and larger than every segment's outer diameter.
+    contact_stiffness_n_m : float
+        Penalty stiffness per node (N/m), > 0.
+    friction_coefficient : float
+        Wall friction coefficient, >= 0 (0: frictionless wall, the default).
+    friction_speed_m_s : float
+        Sliding speed (m/s) over which the friction is regularised, > 0.
+    """
+
+    enabled: bool = True
+    hole_diameter_m: float = 0.3112
+    contact_stiffness_n_m: float = 2e6
+    friction_coefficient: float = 0.0
+    friction_speed_m_s: float = 0.01
+
+    def __post_init__(self) -> None:
+        owner = "WallConfig"
+        object.__setattr__(self, "enabled", bool(self.enabled))
+        for name in ("hole_diameter_m", "contact_stiffness_n_m", "friction_speed_m_s"):
+            object.__setattr__(self, name, _require_positive(owner, name, getattr(self, name)))
+        object.__setattr__(
+            self, "friction_coefficient", _require_non_negative(owner, "friction_coefficient", self.friction_coefficient)
+        )
 
 
 @dataclass(frozen=True)
@@ -327,6 +397,9 @@ class DrillStringConfig:
     gravity : GravityConfig
     bit : BitRockConfig
     top_drive : TopDriveConfig
+    drawworks : DrawworksConfig
+    wall : WallConfig
+        Used by the time simulation only (modal analysis is linear and wall-free).
     """
 
     segments: tuple[Segment, ...]
@@ -335,6 +408,8 @@ class DrillStringConfig:
     gravity: GravityConfig = field(default_factory=GravityConfig)
     bit: BitRockConfig = field(default_factory=BitRockConfig)
     top_drive: TopDriveConfig = field(default_factory=TopDriveConfig)
+    drawworks: DrawworksConfig = field(default_factory=DrawworksConfig)
+    wall: WallConfig = field(default_factory=WallConfig)
 
     def __post_init__(self) -> None:
         segments = tuple(self.segments)
@@ -356,7 +431,12 @@ class DrillStringConfig:
                     f"BoundaryConditions.stabilizer_heights_m[{i}] must be in (0, {total:g}) m "
                     f"(strictly inside the string), got {h!r}"
                 )
-        for seg in segments:
+        for i, seg in enumerate(segments):
+            if self.wall.hole_diameter_m <= seg.outer_diameter_m:
+                raise ValueError(
+                    f"WallConfig.hole_diameter_m must exceed every segment's outer diameter "
+                    f"(segments[{i}] {seg.name!r}: {seg.outer_diameter_m:g} m), got {self.wall.hole_diameter_m!r}"
+                )
             if self.gravity.mud_density_kg_m3 >= seg.material.density_kg_m3:
                 raise ValueError(
                     "GravityConfig.mud_density_kg_m3 must be < the string's density "
@@ -380,12 +460,15 @@ def khulief2007(
     gravity: GravityConfig | None = None,
     bit: BitRockConfig | None = None,
     top_drive: TopDriveConfig | None = None,
+    drawworks: DrawworksConfig | None = None,
+    wall: WallConfig | None = None,
 ) -> DrillStringConfig:
     """The paper's Table 1 string with the stick-slip parameters of its section 4.3.
 
     1000 m of drill pipe (OD 0.127 m, ID 0.095 m) over 200 m of drill collar
     (OD 0.2286 m, ID 0.0762 m), steel; W0 = 100 kN, k_f = 25 000 kN/m, x0 = 1 mm,
-    mu_k = 0.04, alpha1 = 2, alpha2 = 1, rotary table at 110 rpm.  The default mesh of
+    mu_k = 0.04, alpha1 = 2, alpha2 = 1, rotary table at 110 rpm; a 12 1/4 in hole (the wall
+    is used by the time simulation only).  The default mesh of
     20 + 4 elements (50 m each, 24 in all) is the paper's; node 10 is mid drill pipe.
     """
     return DrillStringConfig(
@@ -398,6 +481,8 @@ def khulief2007(
         gravity=gravity if gravity is not None else GravityConfig(),
         bit=bit if bit is not None else BitRockConfig(),
         top_drive=top_drive if top_drive is not None else TopDriveConfig(),
+        drawworks=drawworks if drawworks is not None else DrawworksConfig(),
+        wall=wall if wall is not None else WallConfig(),
     )
 
 

@@ -112,6 +112,9 @@ class DrillStringModel:
         None (default) uses the gravity field of the configuration.
     wob_n : float, optional
         Weight on bit for the gravity field (N); default ``config.bit.mean_wob_n``.
+    top_inertia_kg_m2 : float
+        Lumped rotary inertia added to the top node's torsion DOF (kg m^2), >= 0: a top
+        drive's rotor when ``top_torsion == "free"``.  Default 0.
 
     Attributes
     ----------
@@ -123,9 +126,19 @@ class DrillStringModel:
     axial_force_n : (n_nodes,) the axial force field used in K (N).
     """
 
-    def __init__(self, config: DrillStringConfig, axial_force_n=None, wob_n: float | None = None):
+    def __init__(
+        self,
+        config: DrillStringConfig,
+        axial_force_n=None,
+        wob_n: float | None = None,
+        top_inertia_kg_m2: float = 0.0,
+    ):
         if not isinstance(config, DrillStringConfig):
             raise TypeError(f"config must be a DrillStringConfig, got {type(config).__name__}")
+        top_inertia_kg_m2 = float(top_inertia_kg_m2)
+        if not (np.isfinite(top_inertia_kg_m2) and top_inertia_kg_m2 >= 0):
+            raise ValueError(f"top_inertia_kg_m2 must be a finite number >= 0, got {top_inertia_kg_m2!r}")
+        self.top_inertia_kg_m2 = top_inertia_kg_m2
         self.config = config
         self.mesh = build_mesh(config)
         mesh = self.mesh
@@ -161,6 +174,10 @@ class DrillStringModel:
         self.element_dofs = first[:, None] + np.arange(2 * DOFS_PER_NODE)[None, :]
 
         self.M_full = self._assemble(el.M())
+        if top_inertia_kg_m2 > 0:
+            M_full = self.M_full.tolil()
+            M_full[self.full_dof_index(0, "phi"), self.full_dof_index(0, "phi")] += top_inertia_kg_m2
+            self.M_full = M_full.tocsr()
         self.G_full = self._assemble(el.G())
         k_el = el.K(force[:-1], force[1:])
         K_full = self._assemble(k_el).tolil()

@@ -1,0 +1,333 @@
+"""Equations of motion of the drill string in time: shared setup and force laws.
+
+Both integrators (:mod:`drill_env.reduced` and :mod:`drill_env.full_order`) solve
+
+    (M + Me(e)) e'' + (C + Omega G) e' + K e + f_nl(e) + h(e') = Q(t, e, e')
+
+on the free DOFs of :class:`~drill_env.model.DrillStringModel`, in a frame turning at the
+constant surface reference speed Omega (so phi is the twist relative to that frame), about
+the static equilibrium of the gravity field with the mean WOB of the configuration.
+
+* C: modal damping, zeta for every non-rigid mode: C = M Phi diag(2 zeta omega) Phi^T M
+  over all modes (|lambda|^0.5 for buckled ones).  zeta = 0 reproduces the paper.
+* Me(e), h(e'): torsional-lateral inertia coupling; f_nl(e): axial-bending nonlinear force
+  (see :mod:`drill_env.element`).  ``coupling=False`` drops the three.
+* Q holds: the torque on bit -TOB at the bit's phi; the WOB change -(WOB - W0) at the
+  bit's u (WOB from paper eq. 18 around the applied, lagged WOB set point); the change of
+  geometric stiffness when the applied WOB differs from the static one,
+  +(W - W0) K_W e with K_W the geometric stiffness of a unit compression; the top drive's
+  motor torque at the top phi (top drive only); wellbore-wall contact forces and friction
+  torques at every node.
+
+Surface drives: ``rotary-table`` holds the top at Omega (top phi constrained, the
+paper's case); ``top-drive`` frees the top phi, adds the rotor inertia there, and drives
+it with a motor torque: either its own speed controller (PI on the speed set point,
+anti-windup) or a torque command.
+
+This module holds what both orders share: the model and its modes, the rows that read
+the bit, the top and the nodes out of a DOF vector, and the force laws evaluated on those
+signals (batched: leading axis = independent drill strings).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+import scipy.linalg as sla
+
+from .bit_rock import friction_profile, rate_of_penetration
+from .config import DrillStringConfig
+from .element import DOFS_PER_NODE
+from .modal import RealModes, real_modes
+from .model import DrillStringModel
+from .wall import wall_contact
+
+
+def characteristic_impedance_n_m_s(config: DrillStringConfig) -> float:
+    """Torsional impedance zeta = J sqrt(G rho) of the top segment (N m s)."""
+    seg = config.segments[0]
+    return seg.polar_moment_m4 * math.sqrt(seg.material.shear_modulus_pa * seg.material.density_kg_m3)
+
+
+@dataclass(frozen=True)
+class SimulationOptions:
+    """How to integrate the string in time.
+
+    Parameters
+    ----------
+    order : {"reduced", "full"}
+        reduced: fixed-step exponential integrator on a modal basis (the env's hot loop);
+        full: all FE DOFs with scipy's DOP853 at tight tolerances (the reference).
+    modes_per_kind : int
+        Reduced order: keep the lowest ``modes_per_kind`` torsional, axial and lateral modes
+        (plus every rigid and buckled mode).  >= 1.
+    damping_ratio : float
+        Modal damping ratio zeta of every mode, in [0, 1).  Default 0.01 (1 %: structural and
+        light mud damping; it leaves the paper's 110 rpm case in stick-slip, which zeta = 0
+        reproduces exactly).
+    coupling : bool
+        Include the torsional-lateral inertia coupling and the axial-bending nonlinearity.
+    bit_rock : bool
+        Include the bit-rock interaction (False for the paper's free/forced responses).
+    sim_dt_s : float
+        Step of the reduced-order integrator (s), > 0.
+    rtol : float
+        Relative tolerance of the full-order integrator.
+    initial_lateral_offset_m : float
+        Amplitude (m) of an initial imperfection in the shape of the lowest lateral (or
+        buckled) mode; a real string is never perfectly straight, and without it the
+        lateral motion stays exactly zero by symmetry.  >= 0.
+    """
+
+    order: str = "reduced"
+    modes_per_kind: int = 4
+    damping_ratio: float = 0.01
+    coupling: bool = True
+    bit_rock: bool = True
+    sim_dt_s: float = 0.005
+    rtol: float = 1e-8
+    initial_lateral_offset_m: float = 1e-3
+
+    def __post_init__(self) -> None:
+        if self.order not in ("reduced", "full"):
+            raise ValueError(f"SimulationOptions.order must be 'reduced' or 'full', got {self.order!r}")
+        if isinstance(self.modes_per_kind, bool) or not isinstance(self.modes_per_kind, (int, np.integer)) or self.modes_per_kind < 1:
+            raise ValueError(f"SimulationOptions.modes_per_kind must be an integer >= 1, got {self.modes_per_kind!r}")
+        z = float(self.damping_ratio)
+        if not (math.isfinite(z) and 0.0 <= z < 1.0):
+            raise ValueError(f"SimulationOptions.damping_ratio must be in [0, 1), got {self.damping_ratio!r}")
+        dt = float(self.sim_dt_s)
+        if not (math.isfinite(dt) and 0.0 < dt <= 0.1):
+            raise ValueError(f"SimulationOptions.sim_dt_s must be in (0, 0.1] s, got {self.sim_dt_s!r}")
+        if not (math.isfinite(float(self.rtol)) and 0.0 < self.rtol < 1e-2):
+            raise ValueError(f"SimulationOptions.rtol must be in (0, 1e-2), got {self.rtol!r}")
+        off = float(self.initial_lateral_offset_m)
+        if not (math.isfinite(off) and off >= 0.0):
+            raise ValueError(f"SimulationOptions.initial_lateral_offset_m must be >= 0, got {self.initial_lateral_offset_m!r}")
+
+
+def drive_config(config: DrillStringConfig) -> DrillStringConfig:
+    """The configuration with the top torsion BC that its surface drive implies."""
+    wanted = "free" if config.top_drive.drive == "top-drive" else "fixed"
+    if config.boundary.top_torsion == wanted:
+        return config
+    return config.with_changes(boundary=replace(config.boundary, top_torsion=wanted))
+
+
+class StringDynamics:
+    """Model, modes, signal rows and force laws shared by both integrators.
+
+    Parameters
+    ----------
+    config : DrillStringConfig
+    options : SimulationOptions
+    """
+
+    def __init__(self, config: DrillStringConfig, options: SimulationOptions | None = None):
+        self.options = options if options is not None else SimulationOptions()
+        self.config = drive_config(config)
+        cfg = self.config
+        self.top_drive = cfg.top_drive.drive == "top-drive"
+        self.model = DrillStringModel(cfg, top_inertia_kg_m2=cfg.top_drive.inertia_kg_m2 if self.top_drive else 0.0)
+        model = self.model
+        self.modes: RealModes = real_modes(model)
+        self.frame_speed_rad_s = float(cfg.top_drive.speed_rad_s)
+        n = model.n_dofs
+        bit, top = model.bit_node, 0
+
+        def unit(node: int, name: str) -> np.ndarray:
+            row = np.zeros(n)
+            try:
+                row[model.dof_index(node, name)] = 1.0
+            except ValueError:
+                pass  # constrained: the signal is identically zero
+            return row
+
+        self.row_bit_phi = unit(bit, "phi")
+        self.row_bit_u = unit(bit, "u")
+        self.row_top_phi = unit(top, "phi")
+        free = model.free_dofs
+        K_full = model.K_full
+        self.row_surface_torque = np.asarray(K_full[model.full_dof_index(top, "phi")].toarray()).ravel()[free]
+        self.row_hook_load = -np.asarray(K_full[model.full_dof_index(top, "u")].toarray()).ravel()[free]
+        n_nodes = model.n_nodes
+        self.node_rows = {name: np.zeros((n_nodes, n)) for name in ("v", "w", "phi")}
+        for name, rows in self.node_rows.items():
+            for node in range(n_nodes):
+                rows[node] = unit(node, name)
+        # geometric stiffness of a unit uniform compression, dK/dW (N/m per N)
+        el = model.elements
+        kas_unit = model._assemble(el.kas(-1.0, -1.0))
+        self.stiffness_per_wob = kas_unit[free][:, free].toarray()
+        self.static_wob_n = model.gravity.wob_n if cfg.gravity.enabled else 0.0
+        # wall geometry per node: the largest outer diameter of the adjacent elements
+        od_el = np.array([cfg.segments[i].outer_diameter_m for i in model.mesh.element_segment])
+        od_node = np.maximum(np.concatenate([[od_el[0]], od_el]), np.concatenate([od_el, [od_el[-1]]]))
+        self.node_outer_radius_m = od_node / 2.0
+        self.node_clearance_m = (cfg.wall.hole_diameter_m - od_node) / 2.0
+        self.wall_on = cfg.wall.enabled
+        # drive controller gains
+        zeta = characteristic_impedance_n_m_s(cfg)
+        td = cfg.top_drive
+        self.speed_kp = td.speed_kp_n_m_s if td.speed_kp_n_m_s is not None else 20.0 * zeta
+        self.speed_ki = td.speed_ki_n_m if td.speed_ki_n_m is not None else 2.0 * self.speed_kp
+        # modal damping coefficients 2 zeta omega (omega = sqrt|lambda|; 0 for rigid modes)
+        lam = self.modes.eigenvalues_rad2_s2
+        omega = np.sqrt(np.abs(lam))
+        omega[np.array(self.modes.kinds) == "rigid"] = 0.0
+        self.modal_damping = 2.0 * self.options.damping_ratio * omega
+
+    # ---------------------------------------------------------------- bases
+    def reduced_basis_indices(self, modes_per_kind: int | None = None) -> np.ndarray:
+        """Indices (into ``self.modes``) of the reduced basis: every rigid and buckled mode and
+        the lowest ``modes_per_kind`` torsional, axial and lateral modes."""
+        n_keep = self.options.modes_per_kind if modes_per_kind is None else int(modes_per_kind)
+        kinds = self.modes.kinds
+        chosen = [i for i, k in enumerate(kinds) if k in ("rigid", "buckled")]
+        for kind in ("torsional", "axial", "lateral"):
+            chosen += [i for i, k in enumerate(kinds) if k == kind][:n_keep]
+        return np.array(sorted(chosen), dtype=int)
+
+    def reduced_basis(self, indices) -> tuple[np.ndarray, np.ndarray, list[str]]:
+        """Modal basis enriched with static correction shapes: (Phi (n, m), lambda (m,), kinds).
+
+        The kept modes are completed by the static responses K^+ b of the bit's axial force,
+        the bit torque and (top drive) the motor torque, made M-orthogonal to the kept modes
+        and diagonalised among themselves (Rayleigh-Ritz), labelled ``static``.  Without
+        them a handful of modes represents the strain near the bit poorly, and with it the
+        axial-bending coupling (mode-acceleration correction).  Skipped when ``bit_rock`` is
+        off and the basis serves a free-response case.
+        """
+        idx = np.asarray(indices, dtype=int)
+        modes = self.modes
+        phi = modes.shapes[:, idx]
+        lam = modes.eigenvalues_rad2_s2[idx]
+        kinds = [modes.kinds[i] for i in idx]
+        if not self.options.bit_rock:
+            return phi, lam, kinds
+        loads = [self.row_bit_u, self.row_bit_phi] + ([self.row_top_phi] if self.top_drive else [])
+        loads = [b for b in loads if np.any(b)]
+        elastic = np.array([k != "rigid" for k in modes.kinds])
+        all_phi = modes.shapes[:, elastic]
+        all_lam = modes.eigenvalues_rad2_s2[elastic]
+        M = self.model.M
+        shapes = []
+        for b in loads:
+            psi = all_phi @ ((all_phi.T @ b) / all_lam)
+            psi = psi - phi @ (phi.T @ (M @ psi))
+            norm = float(np.sqrt(psi @ (M @ psi)))
+            scale = float(np.sqrt(np.abs(all_phi.T @ b) @ (np.abs(all_phi.T @ b) / np.abs(all_lam) ** 2)))
+            if norm > 1e-6 * max(scale, 1e-300):
+                shapes.append(psi / norm)
+        if not shapes:
+            return phi, lam, kinds
+        psi = np.array(shapes).T
+        k_red = psi.T @ (self.model.K @ psi)
+        m_red = psi.T @ (M @ psi)
+        lam_p, vec = sla.eigh(0.5 * (k_red + k_red.T), 0.5 * (m_red + m_red.T))
+        psi = psi @ vec
+        return np.hstack([phi, psi]), np.concatenate([lam, lam_p]), kinds + ["static"] * psi.shape[1]
+
+    def first_modes_indices(self, count: int) -> np.ndarray:
+        """The first ``count`` modes by eigenvalue (the paper's "first five modes")."""
+        if not 1 <= count <= len(self.modes):
+            raise ValueError(f"modes must be in [1, {len(self.modes)}], got {count}")
+        return np.arange(count)
+
+    # ------------------------------------------------------- initial state
+    def static_state(self, basis: np.ndarray, basis_eigenvalues: np.ndarray, bit_angle_rad: float = 0.0) -> np.ndarray:
+        """Modal displacements q (basis coordinates) of the steady drilling state at t = 0:
+        the static twist under the initial TOB (balanced by the motor for a top drive) and
+        the axial offset of the initial WOB, with an initial lateral imperfection."""
+        cfg = self.config
+        bit_cfg = cfg.bit
+        load = np.zeros(self.model.n_dofs)
+        if self.options.bit_rock:
+            wob0 = self.static_wob_n + bit_cfg.formation_stiffness_n_m * bit_cfg.depth_of_cut_m * (1 - math.sin(bit_angle_rad))
+            tob0 = bit_cfg.friction_coefficient * wob0 * bit_cfg.friction_radius_m * float(
+                friction_profile(self.frame_speed_rad_s, bit_cfg.alpha1, bit_cfg.alpha2)
+            )
+            load += -tob0 * self.row_bit_phi - (wob0 - self.static_wob_n) * self.row_bit_u
+            if self.top_drive:
+                load += tob0 * self.row_top_phi
+        modal_load = basis.T @ load
+        q = np.zeros(basis.shape[1])
+        stiff = np.abs(basis_eigenvalues) > 1e-12
+        q[stiff] = modal_load[stiff] / basis_eigenvalues[stiff]
+        return q
+
+    def imperfection(self) -> np.ndarray:
+        """Free-DOF shape of the initial lateral imperfection (max |v| = offset)."""
+        kinds = self.modes.kinds
+        lateral = [i for i, k in enumerate(kinds) if k in ("buckled", "lateral")]
+        out = np.zeros(self.model.n_dofs)
+        if not lateral or self.options.initial_lateral_offset_m == 0.0:
+            return out
+        shape = self.modes.shapes[:, lateral[0]]
+        disp = np.concatenate([self.node_rows["v"] @ shape, self.node_rows["w"] @ shape])
+        peak = np.max(np.abs(disp))
+        return out if peak == 0 else shape * (self.options.initial_lateral_offset_m / peak)
+
+    # ----------------------------------------------------------- force laws
+    def drive_torque(self, top_speed_rad_s, integrator_state, speed_set_rad_s, torque_cmd_n_m, control_mode: str):
+        """Motor torque (N m) of the top drive, clipped to the torque limit; zero past the speed limit
+        for positive torque."""
+        td = self.config.top_drive
+        if control_mode == "torque":
+            torque = torque_cmd_n_m
+        else:
+            error = speed_set_rad_s - top_speed_rad_s
+            torque = self.speed_kp * error + self.speed_ki * integrator_state
+        torque = np.clip(torque, -td.max_torque_n_m, td.max_torque_n_m)
+        return np.where((top_speed_rad_s > td.max_speed_rad_s) & (torque > 0), 0.0, torque)
+
+    def bit_forces(self, bit_angle_rad, bit_speed_rad_s, applied_wob_n):
+        """(WOB, TOB, ROP) at the bit: paper eqs. 18-21 around the applied WOB set point."""
+        b = self.config.bit
+        wob = applied_wob_n + b.formation_stiffness_n_m * b.depth_of_cut_m * (1.0 - np.sin(bit_angle_rad))
+        tob = b.friction_coefficient * wob * b.friction_radius_m * friction_profile(bit_speed_rad_s, b.alpha1, b.alpha2)
+        return wob, tob, rate_of_penetration(wob, bit_speed_rad_s, b)
+
+    def wall_forces(self, v, w, v_dot, w_dot, node_spin_rad_s):
+        """Wall contact on nodal arrays (..., n_nodes): (F_v, F_w, torque)."""
+        wall = self.config.wall
+        return wall_contact(
+            v, w, v_dot, w_dot, node_spin_rad_s, self.node_clearance_m, self.node_outer_radius_m,
+            wall.contact_stiffness_n_m, wall.friction_coefficient, wall.friction_speed_m_s,
+        )
+
+    def advance_drive_states(self, integrator_state, applied_wob_n, top_speed_rad_s, speed_set_rad_s, wob_set_n,
+                             motor_torque_n_m, dt_s: float):
+        """Explicit update of the PI integrator (anti-windup: frozen while saturated against the
+        error) and of the draw-works lag with its rate limit."""
+        td, dw = self.config.top_drive, self.config.drawworks
+        error = speed_set_rad_s - top_speed_rad_s
+        saturated = (np.abs(motor_torque_n_m) >= td.max_torque_n_m) & (np.sign(error) == np.sign(motor_torque_n_m))
+        integrator_state = integrator_state + np.where(saturated, 0.0, error) * dt_s
+        # exact first-order step when the rate limit is inactive, capped by the rate limit
+        lag = (wob_set_n - applied_wob_n) * (1.0 - math.exp(-dt_s / dw.time_constant_s))
+        step = np.clip(lag, -dw.rate_limit_n_s * dt_s, dw.rate_limit_n_s * dt_s)
+        return integrator_state, applied_wob_n + step
+
+    def node_spin(self, node_phi_dot):
+        """Absolute spin speed of every node (rad/s)."""
+        return self.frame_speed_rad_s + node_phi_dot
+
+
+SIGNALS = (
+    "surface_speed_rad_s",
+    "surface_torque_n_m",
+    "motor_torque_n_m",
+    "hook_load_n",
+    "bit_angle_rad",
+    "bit_speed_rad_s",
+    "tob_n_m",
+    "wob_n",
+    "rop_m_s",
+    "max_lateral_m",
+)
+"""Signals every integrator records, SI units."""
+
+NODE_DOF_COUNT = DOFS_PER_NODE

@@ -1,0 +1,146 @@
+"""Full-order reference integration: every free FE DOF, scipy's DOP853, tight tolerances.
+
+Solves the equations of :mod:`drill_env.dynamics` in physical coordinates:
+
+    (M + Me(e)) e'' = Q - K e - (C + Omega G) e' - f_nl(e) - h(e')
+
+with the exact state-dependent mass (a dense solve per evaluation) and the damping matrix
+C = M Phi diag(2 zeta omega) Phi^T M over all modes.  The drive states (PI integrator,
+applied WOB) are integrated alongside.  Slow by design: it is the yardstick for the
+reduced-order model.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+from scipy.integrate import solve_ivp
+
+from .dynamics import StringDynamics
+
+
+class FullOrderSimulator:
+    """All-DOF reference model.
+
+    Parameters
+    ----------
+    dynamics : StringDynamics
+    """
+
+    def __init__(self, dynamics: StringDynamics):
+        d = dynamics
+        self.dynamics = d
+        model = d.model
+        self.n = model.n_dofs
+        self.M = model.M.toarray()
+        self.K = model.K.toarray()
+        phi = d.modes.shapes
+        mphi = self.M @ phi
+        self.C = (mphi * d.modal_damping[None, :]) @ mphi.T + d.frame_speed_rad_s * model.G.toarray()
+        self._M_factor = sla.cho_factor(self.M)
+        self.node_v = d.node_rows["v"]
+        self.node_w = d.node_rows["w"]
+        self.node_phi = d.node_rows["phi"]
+        self.has_lateral = bool(np.any(self.node_v) or np.any(self.node_w))
+        self.evaluations = 0
+
+    def initial_state(self, bit_angle_rad: float = 0.0, wob_n: float | None = None) -> np.ndarray:
+        """[e, e', PI integrator, applied WOB] of steady drilling (as the reduced model's)."""
+        d = self.dynamics
+        e0 = d.modes.shapes @ d.static_state(d.modes.shapes, d.modes.eigenvalues_rad2_s2, bit_angle_rad)
+        e0 = e0 + d.imperfection()
+        wob = d.static_wob_n if wob_n is None else float(wob_n)
+        return np.concatenate([e0, np.zeros(self.n), [0.0, wob]])
+
+    def _rhs(self, t, y, bit_angle0, speed_set, wob_set, torque_cmd, control_mode):
+        self.evaluations += 1
+        d = self.dynamics
+        n = self.n
+        e, ed = y[:n], y[n : 2 * n]
+        z, applied = y[2 * n], y[2 * n + 1]
+        omega = d.frame_speed_rad_s
+        q = np.zeros(n)
+        if d.options.bit_rock:
+            bit_speed = omega + ed @ d.row_bit_phi
+            bit_angle = bit_angle0 + omega * t + e @ d.row_bit_phi
+            wob, tob, _ = d.bit_forces(bit_angle, bit_speed, applied)
+            q -= tob * d.row_bit_phi + (wob - d.static_wob_n) * d.row_bit_u
+        if self.has_lateral:
+            q -= (applied - d.static_wob_n) * (d.stiffness_per_wob @ e)
+        top_speed = omega + ed @ d.row_top_phi
+        motor = 0.0
+        if d.top_drive:
+            motor = float(d.drive_torque(top_speed, z, speed_set, torque_cmd, control_mode))
+            q += motor * d.row_top_phi
+        if d.wall_on and self.has_lateral:
+            fv, fw, tw = d.wall_forces(self.node_v @ e, self.node_w @ e, self.node_v @ ed, self.node_w @ ed,
+                                       d.node_spin(self.node_phi @ ed))
+            q += fv @ self.node_v + fw @ self.node_w + tw @ self.node_phi
+        rhs = q - self.K @ e - self.C @ ed
+        model = d.model
+        if d.options.coupling:
+            rhs -= model.nonlinear_internal_force(e) + model.coupling_velocity_force(e, ed)
+            edd = np.linalg.solve(self.M + model.coupling_mass(e).toarray(), rhs)
+        else:
+            edd = sla.cho_solve(self._M_factor, rhs)
+        # drive states
+        td = d.config.top_drive
+        error = speed_set - top_speed
+        saturated = d.top_drive and abs(motor) >= td.max_torque_n_m and np.sign(error) == np.sign(motor)
+        dz = 0.0 if (saturated or not d.top_drive) else error
+        dw = d.config.drawworks
+        dwob = float(np.clip((wob_set - applied) / dw.time_constant_s, -dw.rate_limit_n_s, dw.rate_limit_n_s))
+        return np.concatenate([ed, edd, [dz, dwob]])
+
+    def run(self, duration_s: float, sample_dt_s: float, speed_set_rad_s: float, wob_set_n: float,
+            torque_cmd_n_m: float = 0.0, control_mode: str = "speed", y0=None, bit_angle_rad: float = 0.0):
+        """Integrate over [0, duration] with constant set points; returns (t (T,), y (T, 2n + 2))."""
+        d = self.dynamics
+        y0 = self.initial_state(bit_angle_rad) if y0 is None else np.asarray(y0, dtype=float)
+        t_eval = np.arange(0.0, duration_s + 0.5 * sample_dt_s, sample_dt_s)
+        t_eval = t_eval[t_eval <= duration_s + 1e-12]
+        sol = solve_ivp(
+            self._rhs, (0.0, float(t_eval[-1])), y0, method="DOP853", t_eval=t_eval,
+            rtol=d.options.rtol, atol=d.options.rtol * 1e-3,
+            args=(bit_angle_rad, speed_set_rad_s, wob_set_n, torque_cmd_n_m, control_mode),
+        )
+        if not sol.success:
+            raise RuntimeError(f"full-order integration failed: {sol.message}")
+        return sol.t, sol.y.T
+
+    def signals(self, t, y, bit_angle_rad: float, speed_set_rad_s: float, torque_cmd_n_m: float = 0.0,
+                control_mode: str = "speed") -> dict:
+        """Recorded signals (SI) along a trajectory (t (T,), y (T, 2n + 2))."""
+        d = self.dynamics
+        n = self.n
+        e, ed = y[:, :n], y[:, n : 2 * n]
+        z, applied = y[:, 2 * n], y[:, 2 * n + 1]
+        omega = d.frame_speed_rad_s
+        bit_speed = omega + ed @ d.row_bit_phi
+        bit_angle = bit_angle_rad + omega * t + e @ d.row_bit_phi
+        if d.options.bit_rock:
+            wob, tob, rop = d.bit_forces(bit_angle, bit_speed, applied)
+        else:
+            wob = tob = rop = np.zeros_like(bit_speed)
+        top_speed = omega + ed @ d.row_top_phi
+        motor = (d.drive_torque(top_speed, z, speed_set_rad_s, torque_cmd_n_m, control_mode)
+                 if d.top_drive else np.zeros_like(top_speed))
+        lateral = np.sqrt((e @ self.node_v.T) ** 2 + (e @ self.node_w.T) ** 2).max(axis=1)
+        return {
+            "surface_speed_rad_s": top_speed,
+            "surface_torque_n_m": e @ d.row_surface_torque,
+            "motor_torque_n_m": motor,
+            "hook_load_n": d.model.gravity.hook_load_n + e @ d.row_hook_load,
+            "bit_angle_rad": bit_angle,
+            "bit_speed_rad_s": bit_speed,
+            "tob_n_m": tob,
+            "wob_n": wob,
+            "rop_m_s": rop,
+            "max_lateral_m": lateral,
+        }
+
+    def energy(self, y) -> np.ndarray:
+        """Linear mechanical energy 1/2 e'^T M e' + 1/2 e^T K e along y (T, 2n + 2) (J)."""
+        n = self.n
+        e, ed = y[:, :n], y[:, n : 2 * n]
+        return 0.5 * np.einsum("ti,ij,tj->t", ed, self.M, ed) + 0.5 * np.einsum("ti,ij,tj->t", e, self.K, e)
