@@ -27,7 +27,10 @@ from .config import (
     BoundaryConditions,
     GravityConfig,
     PRESETS,
+    TopDriveConfig,
+    WallConfig,
 )
+from .dynamics import SimulationOptions
 from .modal import KINDS, campbell, complex_modes, real_modes
 from .model import DrillStringModel
 
@@ -55,6 +58,13 @@ def _finite_float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    value = _finite_float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {value:g}")
     return value
 
 
@@ -96,6 +106,56 @@ def build_parser() -> argparse.ArgumentParser:
     modes.add_argument("--json", action="store_true", help="print one JSON object to stdout")
     modes.add_argument("--plot", metavar="FILE.png", default=None, help="save mode shapes (and a Campbell diagram with spin)")
     modes.set_defaults(func=run_modes)
+
+    sim = sub.add_parser(
+        "simulate",
+        help="drill with constant set points: stick-slip time response and its metrics",
+        description="Time simulation of drilling on the FE string (default: reduced order, the paper's "
+        "110 rpm stick-slip case, wellbore wall on). Statistics over t >= --settle-s (default: second half).",
+    )
+    sim.add_argument("--preset", choices=sorted(PRESETS), default="khulief2007")
+    sim.add_argument("--duration-s", type=_positive_float, default=60.0, help="simulated time (s)")
+    sim.add_argument("--rpm", type=_non_negative_float, default=110.0, help="surface speed set point (rpm)")
+    sim.add_argument("--wob-kn", type=_non_negative_float, default=100.0, help="weight on bit W0 (kN)")
+    sim.add_argument("--drive", choices=("rotary-table", "top-drive"), default="rotary-table")
+    sim.add_argument("--order", choices=("reduced", "full"), default="reduced")
+    sim.add_argument("--modes", type=_positive_int, default=None,
+                     help="reduced order: modes kept of each kind (torsional, axial, lateral); default 4")
+    sim.add_argument("--damping-ratio", type=_non_negative_float, default=None,
+                     help="modal damping ratio (default 0.005; 0 reproduces the undamped paper)")
+    sim.add_argument("--settle-s", type=_non_negative_float, default=None, help="start of the statistics window (s)")
+    sim.add_argument("--no-coupling", action="store_true", help="drop the torsional-lateral and axial-bending coupling")
+    sim.add_argument("--no-wall", action="store_true", help="no wellbore wall (the bare paper model)")
+    sim.add_argument("--stabilizer-m", type=_finite_float, action="append", default=[], metavar="H",
+                     help="lateral support at height H (m) above the bit; repeatable")
+    sim.add_argument("--record-node", type=int, action="append", default=[], metavar="N",
+                     help="also record the six displacements of node N (1-based from the surface); repeatable")
+    sim.add_argument("--out", metavar="FILE", default=None, help="write the signals to FILE.csv or FILE.npz")
+    sim.add_argument("--plot", metavar="FILE.png", default=None, help="save strip charts and the bit's phase plane")
+    sim.add_argument("--json", action="store_true", help="print one JSON object of summary statistics")
+    sim.set_defaults(func=run_simulate)
+
+    resp = sub.add_parser(
+        "response",
+        help="transient response to a lateral excitation (paper section 4.1-4.2)",
+        description="Free or forced response of the spinning string without bit-rock interaction. "
+        "Nodes are numbered from the surface, 1-based, as in the paper.",
+    )
+    resp.add_argument("--preset", choices=sorted(PRESETS), default="khulief2007")
+    resp.add_argument("--case", required=True, choices=("initial-displacement", "initial-velocity", "constant-force"))
+    resp.add_argument("--node", type=_positive_int, required=True, help="excited node (1-based from the surface)")
+    resp.add_argument("--amplitude", type=_finite_float, required=True,
+                      help="m (initial displacement), m/s (initial velocity) or N (constant force)")
+    resp.add_argument("--direction", choices=("v", "w"), default="v")
+    resp.add_argument("--probe-node", type=_positive_int, default=3, help="node whose response is reported (1-based)")
+    resp.add_argument("--duration-s", type=_positive_float, default=10.0)
+    resp.add_argument("--order", choices=("reduced", "full"), default="reduced")
+    resp.add_argument("--modes", type=_positive_int, default=None, help="modes kept of each kind (default 4)")
+    resp.add_argument("--no-coupling", action="store_true")
+    resp.add_argument("--out", metavar="FILE.csv", default=None)
+    resp.add_argument("--plot", metavar="FILE.png", default=None)
+    resp.add_argument("--json", action="store_true")
+    resp.set_defaults(func=run_response)
     return parser
 
 
@@ -211,12 +271,113 @@ def run_modes(args, out=None) -> int:
     return 0
 
 
+def _simulation_config(args):
+    factory = PRESETS[args.preset]
+    return factory(
+        boundary=BoundaryConditions(stabilizer_heights_m=tuple(getattr(args, "stabilizer_m", []))),
+        bit=BitRockConfig(mean_wob_n=args.wob_kn * 1e3) if hasattr(args, "wob_kn") else BitRockConfig(),
+        top_drive=TopDriveConfig(drive=getattr(args, "drive", "rotary-table"),
+                                 speed_rad_s=getattr(args, "rpm", 110.0) * RPM_TO_RAD_S),
+        wall=WallConfig(enabled=not getattr(args, "no_wall", False)),
+    )
+
+
+def _options(args, order: str) -> SimulationOptions:
+    kwargs = {"order": order, "coupling": not args.no_coupling}
+    if args.modes is not None:
+        kwargs["modes_per_kind"] = args.modes
+    if getattr(args, "damping_ratio", None) is not None:
+        kwargs["damping_ratio"] = args.damping_ratio
+    return SimulationOptions(**kwargs)
+
+
+def run_simulate(args, out=None) -> int:
+    out = sys.stdout if out is None else out
+    from .simulation import simulate
+
+    config = _simulation_config(args)
+    options = _options(args, args.order)
+    if args.settle_s is not None and args.settle_s >= args.duration_s:
+        raise CliError(f"--settle-s ({args.settle_s:g}) must be less than --duration-s ({args.duration_s:g})")
+    nodes = []
+    for n in args.record_node:
+        if n < 1:
+            raise CliError(f"--record-node must be >= 1 (nodes are 1-based from the surface), got {n}")
+        nodes.append(n - 1)
+    if args.out and not args.out.lower().endswith((".csv", ".npz")):
+        raise CliError(f"--out must end in .csv or .npz, got {args.out!r}")
+    result = simulate(config, options, duration_s=args.duration_s, record_nodes=nodes, settle_s=args.settle_s)
+    summary = result.summary()
+    if args.out:
+        result.save(args.out)
+    if args.plot:
+        from .plotting import plot_simulation
+
+        plot_simulation(result, args.plot, title=f"{args.preset}: {args.rpm:g} rpm, {args.wob_kn:g} kN, {args.drive}")
+    if args.json:
+        json.dump(summary, out)
+        out.write("\n")
+    else:
+        print(f"{args.order} order, {summary['duration_s']:g} s simulated in {summary['wall_time_s']:.2f} s "
+              f"({summary['realtime_factor']:.0f}x real time)", file=out)
+        rpm = 60 / (2 * math.pi)
+        print(f"statistics over t >= {summary['settle_s']:g} s:", file=out)
+        print(f"  bit speed: mean {summary['bit_speed_mean_rad_s'] * rpm:.1f} rpm, min {summary['bit_speed_min_rad_s'] * rpm:.1f}, "
+              f"max {summary['bit_speed_max_rad_s'] * rpm:.1f} rpm", file=out)
+        print(f"  stick-slip severity {summary['stick_slip_severity']:.3f}; stick fraction {summary['stick_fraction']:.3f}", file=out)
+        print(f"  TOB mean {summary['tob_mean_n_m']:.0f} N m, max {summary['tob_max_n_m']:.0f} N m; "
+              f"ROP {summary['rop_mean_m_per_h']:.2f} m/h", file=out)
+        print(f"  largest lateral offset {summary['max_lateral_m'] * 1e3:.1f} mm"
+              + ("  (LATERAL DIVERGENCE: no wall holds the buckled string)" if summary["lateral_diverged"] else ""), file=out)
+        for name, target in (("signals", args.out), ("plot", args.plot)):
+            if target:
+                print(f"{name} written to {target}", file=out)
+    return 0
+
+
+def run_response(args, out=None) -> int:
+    out = sys.stdout if out is None else out
+    from .simulation import response
+
+    config = _simulation_config(args)
+    options = _options(args, args.order)
+    n_nodes = sum(config.mesh.elements_per_segment) + 1
+    for label, n in (("--node", args.node), ("--probe-node", args.probe_node)):
+        if n > n_nodes:
+            raise CliError(f"{label} must be in [1, {n_nodes}] (1-based from the surface), got {n}")
+    result = response(config, args.case, args.node - 1, args.amplitude, args.direction, args.probe_node - 1,
+                      args.duration_s, options)
+    if args.out:
+        if not args.out.lower().endswith(".csv"):
+            raise CliError(f"--out must end in .csv, got {args.out!r}")
+        import csv
+
+        with open(args.out, "w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(["t_s"] + [f"probe_{k}" for k in result.probe])
+            writer.writerows(np.column_stack([result.t_s] + list(result.probe.values())).tolist())
+    if args.plot:
+        from .plotting import plot_traces
+
+        plot_traces(result.t_s, {f"{k}": (result.t_s, v) for k, v in result.probe.items() if k in ("u", "v", "w")},
+                    args.plot, "displacement (m)", f"{args.case} at node {args.node}, probe node {args.probe_node}")
+    if args.json:
+        json.dump({"t_s": result.t_s.tolist(), "probe": {k: v.tolist() for k, v in result.probe.items()}}, out)
+        out.write("\n")
+    else:
+        print(f"{args.case} at node {args.node} ({args.direction}), probe node {args.probe_node}, "
+              f"{result.order} order{'' if result.n_modes is None else f' ({result.n_modes} modes)'}", file=out)
+        for k, v in result.probe.items():
+            print(f"  {k:>8}: max |.| {np.max(np.abs(v)):.4e}", file=out)
+    return 0
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (CliError, ValueError) as exc:
+    except (CliError, ValueError, OSError) as exc:
         print(f"drill-env {args.command}: error: {exc}", file=sys.stderr)
         return 2
 

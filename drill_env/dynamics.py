@@ -64,9 +64,10 @@ class SimulationOptions:
         Reduced order: keep the lowest ``modes_per_kind`` torsional, axial and lateral modes
         (plus every rigid and buckled mode).  >= 1.
     damping_ratio : float
-        Modal damping ratio zeta of every mode, in [0, 1).  Default 0.01 (1 %: structural and
-        light mud damping; it leaves the paper's 110 rpm case in stick-slip, which zeta = 0
-        reproduces exactly).
+        Modal damping ratio zeta of every mode, in [0, 1).  Default 0.005 (0.5 %: light
+        structural and mud damping).  The paper's 110 rpm case still self-excites into full
+        stick-slip (in about 20 s from steady rotation, against about 10 s undamped);
+        zeta = 0 reproduces the undamped paper, and a few per cent suppress stick-slip.
     coupling : bool
         Include the torsional-lateral inertia coupling and the axial-bending nonlinearity.
     bit_rock : bool
@@ -83,10 +84,10 @@ class SimulationOptions:
 
     order: str = "reduced"
     modes_per_kind: int = 4
-    damping_ratio: float = 0.01
+    damping_ratio: float = 0.005
     coupling: bool = True
     bit_rock: bool = True
-    sim_dt_s: float = 0.005
+    sim_dt_s: float = 0.01
     rtol: float = 1e-8
     initial_lateral_offset_m: float = 1e-3
 

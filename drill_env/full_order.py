@@ -43,6 +43,11 @@ class FullOrderSimulator:
         self.node_phi = d.node_rows["phi"]
         self.has_lateral = bool(np.any(self.node_v) or np.any(self.node_w))
         self.evaluations = 0
+        self.constant_force = None  # optional free-DOF force added at every evaluation
+
+    def set_constant_force(self, force_free) -> None:
+        """Apply a constant generalised force (free-DOF vector, N / N m); None removes it."""
+        self.constant_force = None if force_free is None else np.asarray(force_free, dtype=float)
 
     def initial_state(self, bit_angle_rad: float = 0.0, wob_n: float | None = None) -> np.ndarray:
         """[e, e', PI integrator, applied WOB] of steady drilling (as the reduced model's)."""
@@ -76,6 +81,8 @@ class FullOrderSimulator:
             fv, fw, tw = d.wall_forces(self.node_v @ e, self.node_w @ e, self.node_v @ ed, self.node_w @ ed,
                                        d.node_spin(self.node_phi @ ed))
             q += fv @ self.node_v + fw @ self.node_w + tw @ self.node_phi
+        if self.constant_force is not None:
+            q += self.constant_force
         rhs = q - self.K @ e - self.C @ ed
         model = d.model
         if d.options.coupling:

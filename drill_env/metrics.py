@@ -99,6 +99,7 @@ def drilling_metrics(
     w = _series("bit_speed_rad_s", bit_speed_rad_s)
     tob = _series("tob_n_m", tob_n_m)
     rop = _series("rop_m_s", rop_m_s)
+    surface_torque = _series("surface_torque_n_m", surface_torque_n_m)
     rop_mean = float(rop.mean())
     return DrillingMetrics(
         stick_slip_severity=stick_slip_severity(w),
@@ -108,7 +109,7 @@ def drilling_metrics(
         bit_speed_min_rad_s=float(w.min()),
         tob_mean_n_m=float(tob.mean()),
         tob_max_n_m=float(tob.max()),
-        surface_torque_fluctuation=fluctuation(surface_torque_n_m),
+        surface_torque_fluctuation=fluctuation(surface_torque),
         rop_mean_m_s=rop_mean,
         rop_mean_m_per_h=rop_mean * 3600.0,
         mse_pa=mechanical_specific_energy(wob_n, tob, w, rop, bit_diameter_m),

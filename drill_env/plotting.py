@@ -60,3 +60,57 @@ def plot_campbell(diagram, path: str, title: str = "Campbell diagram") -> None:
     ax.set_title(title)
     ax.legend(fontsize=7, ncol=2)
     fig.savefig(path, dpi=110)
+
+
+RAD_S_TO_RPM = 60.0 / (2 * np.pi)
+
+
+def plot_simulation(result, path: str, title: str = "drill string simulation") -> None:
+    """Strip charts of a :class:`~drill_env.simulation.SimulationResult` and the bit's phase plane."""
+    s, t = result.signals, result.t_s
+    fig = Figure(figsize=(11.0, 9.0), layout="constrained")
+    axes = fig.subplots(3, 2)
+    ax = axes[0, 0]
+    ax.plot(t, s["surface_speed_rad_s"] * RAD_S_TO_RPM, label="surface")
+    ax.plot(t, s["bit_speed_rad_s"] * RAD_S_TO_RPM, label="bit", lw=0.8)
+    ax.set_ylabel("speed (rpm)")
+    ax.legend(fontsize=8)
+    ax = axes[0, 1]
+    ax.plot(t, s["tob_n_m"] / 1e3, label="TOB", lw=0.8)
+    ax.plot(t, s["surface_torque_n_m"] / 1e3, label="surface torque")
+    ax.set_ylabel("torque (kN m)")
+    ax.legend(fontsize=8)
+    ax = axes[1, 0]
+    ax.plot(t, s["wob_n"] / 1e3, lw=0.8)
+    ax.set_ylabel("WOB (kN)")
+    ax = axes[1, 1]
+    ax.plot(t, s["hook_load_n"] / 1e3, lw=0.8)
+    ax.set_ylabel("hook load (kN)")
+    ax = axes[2, 0]
+    ax.plot(t, s["max_lateral_m"] * 1e3, lw=0.8)
+    ax.set_ylabel("largest lateral offset (mm)")
+    ax.set_xlabel("time (s)")
+    ax = axes[2, 1]
+    w = result.window()
+    relative = s["bit_angle_rad"][w] - np.cumsum(s["surface_speed_rad_s"][w]) * (t[1] - t[0])
+    relative = relative - relative.mean()
+    ax.plot(relative, s["bit_speed_rad_s"][w], lw=0.6)
+    ax.set_xlabel("bit angle relative to surface, minus mean (rad)")
+    ax.set_ylabel("bit speed (rad/s)")
+    for a in axes[:2, :].ravel():
+        a.set_xlabel("time (s)")
+    fig.suptitle(title)
+    fig.savefig(path, dpi=100)
+
+
+def plot_traces(t, traces: dict, path: str, ylabel: str, title: str) -> None:
+    """One panel of named traces against time (used for the paper's response figures)."""
+    fig = Figure(figsize=(7.5, 4.2), layout="constrained")
+    ax = fig.subplots()
+    for label, (tt, yy) in traces.items():
+        ax.plot(tt, yy, label=label, lw=1.0)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    fig.savefig(path, dpi=100)

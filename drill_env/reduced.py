@@ -132,6 +132,7 @@ class ReducedOrderSimulator:
         self.P_phi = d.node_rows["phi"] @ phi
         self.K_w_T = np.ascontiguousarray((phi.T @ d.stiffness_per_wob @ phi).T)
         self.has_lateral = bool(np.any(self.P_v) or np.any(self.P_w))
+        self.constant_force = None  # optional modal force (m,) added at every step
         self.coupling = d.options.coupling
         if self.coupling:
             model = d.model
@@ -185,6 +186,8 @@ class ReducedOrderSimulator:
             fv, fw, tw = d.wall_forces(q @ self.P_v.T, q @ self.P_w.T, qd @ self.P_v.T, qd @ self.P_w.T,
                                        d.node_spin(qd @ self.P_phi.T))
             f += fv @ self.P_v + fw @ self.P_w + tw @ self.P_phi
+        if self.constant_force is not None:
+            f += self.constant_force
         if self.coupling:
             b = q.shape[0]
             f -= (q[:, :, None] * q[:, None, :]).reshape(b, m * m) @ self._N
@@ -241,6 +244,14 @@ class ReducedOrderSimulator:
             "rop_m_s": rop,
             "max_lateral_m": lateral,
         }
+
+    def set_constant_force(self, force_free) -> None:
+        """Apply a constant generalised force (free-DOF vector, N / N m) from now on; None removes it."""
+        self.constant_force = None if force_free is None else self.basis.T @ np.asarray(force_free, dtype=float)
+
+    def project(self, e_free: np.ndarray) -> np.ndarray:
+        """Modal coordinates Phi^T M e of free-DOF vector(s) (mass-metric projection)."""
+        return np.asarray(e_free) @ (self.dynamics.model.M @ self.basis)
 
     def physical(self, modal_displacements: np.ndarray) -> np.ndarray:
         """Free-DOF displacements e = Phi q of modal displacements (..., m)."""

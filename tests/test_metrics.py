@@ -1,0 +1,228 @@
+"""Unit tests of drill_env.metrics; expected values are hand calculations in the test."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from drill_env.metrics import (
+    STICK_THRESHOLD_RAD_S,
+    DrillingMetrics,
+    drilling_metrics,
+    fluctuation,
+    mechanical_specific_energy,
+    stick_fraction,
+    stick_slip_severity,
+)
+
+# --------------------------------------------------------------------------- SSI
+
+
+def test_ssi_zero_for_constant_speed():
+    assert stick_slip_severity(np.full(100, 11.52)) == 0.0
+
+
+def test_ssi_one_for_full_stick_slip_sine():
+    w0 = 11.52
+    # 4000 samples over 5 whole periods, endpoint excluded: mean = w0, max = 2 w0, min = 0
+    t = np.linspace(0.0, 5.0, 4000, endpoint=False)
+    w = w0 * (1.0 + np.sin(2 * np.pi * t))
+    assert stick_slip_severity(w) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_ssi_hand_value():
+    # max 3, min 1, mean 2 -> (3 - 1) / (2 * 2) = 0.5
+    assert stick_slip_severity([1.0, 2.0, 3.0, 2.0]) == pytest.approx(0.5, rel=1e-14)
+
+
+@pytest.mark.parametrize("w", [[0.0, 0.0], [-1.0, 1.0], [-2.0, -1.0]])
+def test_ssi_inf_for_non_positive_mean(w):
+    assert stick_slip_severity(w) == math.inf
+
+
+# --------------------------------------------------------------------------- stick fraction
+
+
+def test_stick_fraction_constructed_signal():
+    # 10 samples; |w| < 0.1 for exactly 3 of them (incl. a slightly backward one);
+    # 0.1 itself is not "below" the threshold.
+    w = [0.0, 0.05, -0.09, 0.1, -0.1, 0.2, 5.0, 10.0, 11.0, 12.0]
+    assert stick_fraction(w) == pytest.approx(0.3, abs=1e-15)
+    assert STICK_THRESHOLD_RAD_S == 0.1
+    # a larger threshold of 1 rad/s catches the same 3 plus +/-0.1 and 0.2 -> 6/10
+    assert stick_fraction(w, threshold_rad_s=1.0) == pytest.approx(0.6, abs=1e-15)
+
+
+def test_stick_fraction_of_rectified_sine():
+    # w = |sin| over one period: |sin(theta)| < 0.5 on 4 arcs of pi/6 each -> 1/3 of the time
+    theta = np.linspace(0.0, 2 * np.pi, 600_000, endpoint=False)
+    assert stick_fraction(np.abs(np.sin(theta)), threshold_rad_s=0.5) == pytest.approx(1.0 / 3.0, abs=1e-4)
+
+
+@pytest.mark.parametrize("thr", [0.0, -0.1, float("nan")])
+def test_stick_fraction_threshold_validation(thr):
+    with pytest.raises(ValueError, match="threshold_rad_s"):
+        stick_fraction([1.0, 2.0], threshold_rad_s=thr)
+
+
+# --------------------------------------------------------------------------- fluctuation
+
+
+def test_fluctuation_values():
+    # 4000 +/- 1000: (5000 - 3000) / (2 * 4000) = 0.25
+    assert fluctuation([3000.0, 4000.0, 5000.0, 4000.0]) == pytest.approx(0.25, rel=1e-14)
+    # negative mean uses |mean|: (-1 - -3) / (2 * 2) = 0.5
+    assert fluctuation([-3.0, -2.0, -1.0]) == pytest.approx(0.5, rel=1e-14)
+    assert fluctuation(np.full(7, 3.3)) == 0.0
+    assert fluctuation([-1.0, 1.0]) == math.inf
+
+
+# --------------------------------------------------------------------------- MSE
+
+
+def test_mse_hand_calculation():
+    d = 0.3112
+    area = math.pi / 4 * d * d  # 0.0760617... m^2
+    wob = [90e3, 110e3]  # mean 100 kN
+    tob = [4000.0, 6000.0]
+    w = [10.0, 12.0]  # mean(T w) = (40 000 + 72 000) / 2 = 56 000 W
+    rop = [1e-3, 3e-3]  # mean 2 mm/s
+    expected = 100e3 / area + 56_000.0 / (area * 2e-3)
+    mse = mechanical_specific_energy(wob, tob, w, rop, d)
+    assert mse == pytest.approx(expected, rel=1e-12)
+    # numerically: 1.3147e6 + 3.6815e8 Pa
+    assert mse == pytest.approx(3.69466e8, rel=1e-4)
+
+
+def test_mse_uses_mean_power_not_product_of_means():
+    # T and w out of phase: mean(T) mean(w) = 1 * 1, but mean(T w) = 0 -> rotary term 0.
+    d = 0.2
+    area = math.pi / 4 * d * d
+    mse = mechanical_specific_energy([1000.0, 1000.0], [2.0, 0.0], [0.0, 2.0], [1e-3, 1e-3], d)
+    assert mse == pytest.approx(1000.0 / area, rel=1e-12)
+
+
+@pytest.mark.parametrize("rop", [[0.0, 0.0], [-1e-3, 0.5e-3]])
+def test_mse_inf_when_rop_not_positive(rop):
+    assert mechanical_specific_energy([1e5, 1e5], [5e3, 5e3], [10.0, 10.0], rop, 0.3112) == math.inf
+
+
+@pytest.mark.parametrize("d", [0.0, -0.3])
+def test_mse_rejects_bad_diameter(d):
+    with pytest.raises(ValueError, match="bit_diameter_m"):
+        mechanical_specific_energy([1.0], [1.0], [1.0], [1.0], d)
+
+
+# --------------------------------------------------------------------------- aggregate
+
+
+def _window():
+    t = np.linspace(0.0, 4.0, 800, endpoint=False)
+    w = 10.0 * (1.0 + np.sin(2 * np.pi * t))  # mean 10, max 20, min 0
+    tob = 5000.0 + 500.0 * np.cos(2 * np.pi * t)
+    wob = np.full_like(t, 100e3)
+    rop = 1e-3 * w / 10.0  # mean 1 mm/s
+    surface = 6000.0 + 600.0 * np.sin(2 * np.pi * t)
+    return w, tob, wob, rop, surface
+
+
+def test_drilling_metrics_aggregates_consistently():
+    w, tob, wob, rop, surface = _window()
+    d = 0.3112
+    m = drilling_metrics(w, tob, wob, rop, surface, d)
+    assert isinstance(m, DrillingMetrics)
+    assert m.stick_slip_severity == pytest.approx(1.0, abs=1e-12)
+    assert m.bit_speed_mean_rad_s == pytest.approx(10.0, rel=1e-12)
+    assert m.bit_speed_max_rad_s == pytest.approx(20.0, rel=1e-12)
+    assert m.bit_speed_min_rad_s == pytest.approx(0.0, abs=1e-12)
+    assert m.tob_mean_n_m == pytest.approx(5000.0, rel=1e-12)
+    assert m.tob_max_n_m == pytest.approx(5500.0, rel=1e-12)
+    assert m.surface_torque_fluctuation == pytest.approx(0.1, rel=1e-12)  # 600 / 6000
+    assert m.rop_mean_m_s == pytest.approx(1e-3, rel=1e-12)
+    assert m.rop_mean_m_per_h == pytest.approx(3.6, rel=1e-12)
+    # stick fraction: 10 (1 + sin) < 0.1  <=>  sin < -0.99: arcs of total 2 acos(0.99)/(2 pi)
+    assert m.stick_fraction == pytest.approx(2 * math.acos(0.99) / (2 * math.pi), abs=5e-3)
+    assert m.stick_fraction > 0.0
+    # MSE: mean(T w) = 5000 * 10 + mean(500 cos * 10 sin) = 50 000 W
+    area = math.pi / 4 * d * d
+    assert m.mse_pa == pytest.approx(100e3 / area + 50_000.0 / (area * 1e-3), rel=1e-9)
+    # same values as the stand-alone functions
+    assert m.stick_slip_severity == stick_slip_severity(w)
+    assert m.stick_fraction == stick_fraction(w)
+    assert m.surface_torque_fluctuation == fluctuation(surface)
+    assert m.mse_pa == mechanical_specific_energy(wob, tob, w, rop, d)
+
+
+def test_drilling_metrics_threshold_passed_through():
+    w, tob, wob, rop, surface = _window()
+    m = drilling_metrics(w, tob, wob, rop, surface, 0.3112, stick_threshold_rad_s=10.0)
+    # 10 (1 + sin) < 10  <=>  sin < 0: half the time (sin = 0 samples excluded)
+    assert m.stick_fraction == pytest.approx(0.5, abs=2e-3)
+
+
+def test_drilling_metrics_as_dict():
+    w, tob, wob, rop, surface = _window()
+    m = drilling_metrics(w, tob, wob, rop, surface, 0.3112)
+    d = m.as_dict()
+    assert set(d) == {
+        "stick_slip_severity",
+        "stick_fraction",
+        "bit_speed_mean_rad_s",
+        "bit_speed_max_rad_s",
+        "bit_speed_min_rad_s",
+        "tob_mean_n_m",
+        "tob_max_n_m",
+        "surface_torque_fluctuation",
+        "rop_mean_m_s",
+        "rop_mean_m_per_h",
+        "mse_pa",
+    }
+    for key, value in d.items():
+        assert value == getattr(m, key)
+        assert isinstance(value, float)
+
+
+# --------------------------------------------------------------------------- validation
+
+
+@pytest.mark.parametrize("bad", [np.ones((2, 3)), np.array([]), 3.0])
+@pytest.mark.parametrize(
+    "func, name",
+    [
+        (stick_slip_severity, "bit_speed_rad_s"),
+        (stick_fraction, "bit_speed_rad_s"),
+        (fluctuation, "signal"),
+    ],
+)
+def test_single_series_functions_reject_bad_shapes(func, name, bad):
+    with pytest.raises(ValueError, match=name):
+        func(bad)
+
+
+@pytest.mark.parametrize("position, name", [(0, "wob_n"), (1, "tob_n_m"), (2, "bit_speed_rad_s"), (3, "rop_m_s")])
+@pytest.mark.parametrize("bad", [np.ones((2, 2)), np.array([])])
+def test_mse_rejects_bad_shapes(position, name, bad):
+    args = [np.ones(4), np.ones(4), np.ones(4), np.ones(4)]
+    args[position] = bad
+    with pytest.raises(ValueError, match=name):
+        mechanical_specific_energy(*args, 0.3112)
+
+
+@pytest.mark.parametrize(
+    "position, name",
+    [
+        (0, "bit_speed_rad_s"),
+        (1, "tob_n_m"),
+        (2, "wob_n"),
+        (3, "rop_m_s"),
+        (4, "surface_torque_n_m"),
+    ],
+)
+@pytest.mark.parametrize("bad", [np.ones((3, 2)), np.array([])])
+def test_drilling_metrics_rejects_bad_shapes(position, name, bad):
+    args = [np.full(4, 10.0), np.full(4, 5e3), np.full(4, 1e5), np.full(4, 1e-3), np.full(4, 6e3)]
+    args[position] = bad
+    with pytest.raises(ValueError, match=name):
+        drilling_metrics(*args, 0.3112)
