@@ -328,7 +328,8 @@ def run_simulate(args, out=None) -> int:
         print(f"  TOB mean {summary['tob_mean_n_m']:.0f} N m, max {summary['tob_max_n_m']:.0f} N m; "
               f"ROP {summary['rop_mean_m_per_h']:.2f} m/h", file=out)
         print(f"  largest lateral offset {summary['max_lateral_m'] * 1e3:.1f} mm"
-              + ("  (LATERAL DIVERGENCE: no wall holds the buckled string)" if summary["lateral_diverged"] else ""), file=out)
+              + (f"  (LATERAL DIVERGENCE at {summary['diverged_at_s']:.1f} s: no wall holds the buckled string; "
+                 "run stopped)" if summary["lateral_diverged"] else ""), file=out)
         for name, target in (("signals", args.out), ("plot", args.plot)):
             if target:
                 print(f"{name} written to {target}", file=out)

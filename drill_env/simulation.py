@@ -23,6 +23,15 @@ from .metrics import DrillingMetrics, drilling_metrics
 from .reduced import ReducedOrderSimulator
 
 
+DIVERGENCE_LATERAL_M = 1.0
+"""A lateral offset this large (m) ends a run as laterally diverged: no hole is that wide."""
+
+
+def _json_number(x):
+    """Finite floats as they are, non-finite ones as None (JSON has no NaN)."""
+    return float(x) if x is not None and math.isfinite(x) else None
+
+
 @dataclass
 class SimulationResult:
     """Recorded signals of one run.
@@ -36,7 +45,9 @@ class SimulationResult:
     order : "reduced" or "full"; n_modes : size of the reduced basis (None for full).
     wall_time_s : time the integration took (s).
     settle_s : start of the statistics window (s).
-    lateral_diverged : True when the largest lateral offset exceeded 1 m (no wall).
+    lateral_diverged : True when the largest lateral offset reached
+        :data:`DIVERGENCE_LATERAL_M` or the state stopped being finite (a buckled string
+        with no wall to hold it); the run then stops and ``diverged_at_s`` says when.
     """
 
     t_s: np.ndarray
@@ -49,6 +60,8 @@ class SimulationResult:
     config: DrillStringConfig = field(repr=False)
     options: SimulationOptions = field(repr=False)
     lateral_diverged: bool = False
+    diverged_at_s: float | None = None
+    requested_duration_s: float | None = None
 
     def window(self, settle_s: float | None = None) -> np.ndarray:
         """Boolean mask of the samples with t >= settle."""
@@ -68,13 +81,18 @@ class SimulationResult:
         )
 
     def summary(self, settle_s: float | None = None) -> dict:
-        """The ``drill-env simulate --json`` object."""
-        m = self.metrics(settle_s)
-        w = self.window(settle_s)
-        duration = float(self.t_s[-1])
-        return {
-            "duration_s": duration,
-            "settle_s": float(self.settle_s if settle_s is None else settle_s),
+        """The ``drill-env simulate --json`` object (statistics over t >= settle; when the run
+        diverged before the settle time, over what was simulated)."""
+        settle = self.settle_s if settle_s is None else float(settle_s)
+        if self.t_s.size and self.t_s[-1] < settle:
+            settle = 0.0
+        m = self.metrics(settle)
+        w = self.window(settle)
+        duration = float(self.t_s[-1]) if self.t_s.size else 0.0
+        simulated = float(self.diverged_at_s) if self.diverged_at_s is not None else duration
+        out = {
+            "duration_s": simulated,
+            "settle_s": settle,
             "order": self.order,
             "modes": self.n_modes,
             "surface_speed_mean_rad_s": float(self.signals["surface_speed_rad_s"][w].mean()),
@@ -92,9 +110,11 @@ class SimulationResult:
             "mse_pa": m.mse_pa,
             "max_lateral_m": float(self.signals["max_lateral_m"].max()),
             "lateral_diverged": bool(self.lateral_diverged),
+            "diverged_at_s": self.diverged_at_s,
             "wall_time_s": self.wall_time_s,
-            "realtime_factor": duration / self.wall_time_s if self.wall_time_s > 0 else math.inf,
+            "realtime_factor": simulated / self.wall_time_s if self.wall_time_s > 0 else math.inf,
         }
+        return {k: (_json_number(v) if isinstance(v, float) else v) for k, v in out.items()}
 
     def columns(self) -> dict:
         """Flat name -> (T,) columns: time, signals, then node_<n>_<dof> displacements."""
@@ -203,7 +223,7 @@ def simulate(
                     modal[k_sample] = state.modal[0, : sim.n_modes]
                 t[k_sample] = k * sim.dt_s
                 k_sample += 1
-                if not np.all(np.isfinite(state.modal)):
+                if not (np.all(np.isfinite(state.modal)) and sig["max_lateral_m"][0] < DIVERGENCE_LATERAL_M):
                     break
             if k < n_steps:
                 sim.step(state, speed, wob)
@@ -223,8 +243,15 @@ def simulate(
         e_full = dyn.model.expand(y[:, : sim.n])
         node_disp = {n: e_full[:, full_rows[n]] for n in nodes}
         n_modes = None
-    diverged = bool(np.nanmax(out["max_lateral_m"]) > 1.0) or not np.all(np.isfinite(out["max_lateral_m"]))
-    return SimulationResult(t, out, node_disp, options.order, n_modes, wall, settle, dyn.config, options, diverged)
+    lateral = out["max_lateral_m"]
+    bad = ~np.isfinite(lateral) | (lateral >= DIVERGENCE_LATERAL_M)
+    diverged_at = float(t[np.argmax(bad)]) if bad.any() else None
+    if diverged_at is not None:  # keep the samples before the divergence
+        keep = t < diverged_at
+        t, out = t[keep], {k: v[keep] for k, v in out.items()}
+        node_disp = {n: v[keep] for n, v in node_disp.items()}
+    return SimulationResult(t, out, node_disp, options.order, n_modes, wall, settle, dyn.config, options,
+                            diverged_at is not None, diverged_at, duration_s)
 
 
 RESPONSE_CASES = ("initial-displacement", "initial-velocity", "constant-force")
