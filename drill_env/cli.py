@@ -156,6 +156,14 @@ def build_parser() -> argparse.ArgumentParser:
     resp.add_argument("--plot", metavar="FILE.png", default=None)
     resp.add_argument("--json", action="store_true")
     resp.set_defaults(func=run_response)
+
+    rep = sub.add_parser("reproduce", help="the paper's Figs. 3-16 as PNGs and a summary.json",
+                         description="Reproduce the figures of Khulief et al. (2007) with this model (takes a few minutes: "
+                         "the full-order reference runs too).")
+    rep.add_argument("paper", choices=("khulief2007",))
+    rep.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
+    rep.add_argument("--quick", action="store_true", help="reduced order only, shorter runs (a smoke test)")
+    rep.set_defaults(func=run_reproduce)
     return parser
 
 
@@ -370,6 +378,16 @@ def run_response(args, out=None) -> int:
               f"{result.order} order{'' if result.n_modes is None else f' ({result.n_modes} modes)'}", file=out)
         for k, v in result.probe.items():
             print(f"  {k:>8}: max |.| {np.max(np.abs(v)):.4e}", file=out)
+    return 0
+
+
+def run_reproduce(args, out=None) -> int:
+    out = sys.stdout if out is None else out
+    from .reproduce import reproduce_khulief2007
+
+    kwargs = dict(full_order=False, response_duration_s=3.0, stick_slip_duration_s=30.0) if args.quick else {}
+    summary = reproduce_khulief2007(args.out, log=lambda msg: print(msg, file=out), **kwargs)
+    print(f"figures and summary.json written to {args.out} ({summary['wall_time_s']:.0f} s)", file=out)
     return 0
 
 

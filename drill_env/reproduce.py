@@ -1,0 +1,149 @@
+"""``drill-env reproduce khulief2007``: the paper's Figs. 3-16 from this package's model.
+
+Writes one PNG per figure and ``summary.json`` with the figures' key numbers.  The
+paper's model is undamped; the stick-slip figures use zero modal damping accordingly
+(the package default is 0.5 %).  Nodes are the paper's, 1-based from the surface: node 3
+is the probe, node 10 the excited node near mid drill pipe.  Where our numbers differ
+from the paper's figures the docstrings of the model say why (REFERENCE.md).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+
+import numpy as np
+
+from .config import DrillStringConfig, khulief2007
+from .dynamics import SimulationOptions
+from .plotting import RAD_S_TO_RPM, plot_traces
+from .simulation import response, simulate
+
+PAPER_PROBE_NODE = 3
+PAPER_EXCITED_NODE = 10
+
+
+def _rms_rel(a: np.ndarray, ref: np.ndarray) -> float:
+    den = float(np.sqrt(np.mean(ref**2)))
+    return float(np.sqrt(np.mean((a - ref) ** 2)) / den) if den > 0 else float("nan")
+
+
+def _dominant_frequency_hz(t: np.ndarray, x: np.ndarray) -> float:
+    x = x - x.mean()
+    spec = np.abs(np.fft.rfft(x * np.hanning(x.size)))
+    freqs = np.fft.rfftfreq(x.size, t[1] - t[0])
+    return float(freqs[1:][np.argmax(spec[1:])])
+
+
+def reproduce_khulief2007(out_dir: str, config: DrillStringConfig | None = None, response_duration_s: float = 10.0,
+                          stick_slip_duration_s: float = 60.0, full_order: bool = True, log=print) -> dict:
+    """Write the figures and summary.json into ``out_dir``; return the summary."""
+    os.makedirs(out_dir, exist_ok=True)
+    cfg = config if config is not None else khulief2007()
+    started = time.perf_counter()
+    summary: dict = {"preset": "khulief2007", "figures": {}}
+    node = PAPER_EXCITED_NODE - 1
+    probe = PAPER_PROBE_NODE - 1
+    paper = SimulationOptions(damping_ratio=0.0)
+
+    def opts(**kw) -> SimulationOptions:
+        base = dict(damping_ratio=0.0, rtol=1e-7)
+        base.update(kw)
+        return SimulationOptions(**base)
+
+    def fig(name: str) -> str:
+        return os.path.join(out_dir, name)
+
+    # Figs. 3-5: lateral transient at node 3, full order against reduced models
+    cases = {
+        "fig03": ("initial-displacement", 0.01, (5,)),
+        "fig04": ("initial-velocity", 0.01, (5,)),
+        "fig05": ("initial-velocity", 0.01, (8,)),
+    }
+    full_cache = {}
+    for key, (case, amp, modes) in cases.items():
+        traces = {}
+        entry = {"case": case, "amplitude": amp, "excited_node": PAPER_EXCITED_NODE, "probe_node": PAPER_PROBE_NODE}
+        if full_order:
+            if case not in full_cache:
+                full_cache[case] = response(cfg, case, node, amp, "v", probe, response_duration_s, opts(order="full"))
+            ref = full_cache[case]
+            traces["full order"] = (ref.t_s, ref.probe["v"])
+            entry["full_max_abs_v_m"] = float(np.abs(ref.probe["v"]).max())
+        for n in modes:
+            red = response(cfg, case, node, amp, "v", probe, response_duration_s, opts(modes_per_kind=n))
+            traces[f"reduced, {n} modes of each kind ({red.n_modes} in all)"] = (red.t_s, red.probe["v"])
+            entry[f"reduced_{n}_max_abs_v_m"] = float(np.abs(red.probe["v"]).max())
+            if full_order:
+                entry[f"reduced_{n}_rms_error_vs_full"] = _rms_rel(red.probe["v"], full_cache[case].probe["v"])
+        plot_traces(None, traces, fig(f"{key}_{case}_node{PAPER_PROBE_NODE}.png"), "lateral displacement v (m)",
+                    f"{key}: {case} at node {PAPER_EXCITED_NODE}, response of node {PAPER_PROBE_NODE}")
+        summary["figures"][key] = entry
+        log(f"{key} done")
+
+    # Figs. 6-11: axial and torsional response due to lateral excitation (coupling only)
+    coupling_cases = {"initial-displacement": 0.01, "initial-velocity": 0.01, "constant-force": 1e3}
+    for i, (case, amp) in enumerate(coupling_cases.items()):
+        on = response(cfg, case, node, amp, "v", probe, response_duration_s, opts(modes_per_kind=5))
+        off = response(cfg, case, node, amp, "v", probe, response_duration_s, opts(modes_per_kind=5, coupling=False))
+        for dof, number, label in (("u", 6 + i, "axial deflection u (m)"), ("phi", 9 + i, "torsional deflection phi (rad)")):
+            key = f"fig{number:02d}"
+            plot_traces(None, {"coupling on": (on.t_s, on.probe[dof]), "coupling off": (off.t_s, off.probe[dof])},
+                        fig(f"{key}_{dof}_due_to_lateral_{case}.png"), label,
+                        f"{key}: {dof} at node {PAPER_PROBE_NODE} due to lateral {case} at node {PAPER_EXCITED_NODE}")
+            summary["figures"][key] = {
+                "case": case, "dof": dof, "max_abs_coupled": float(np.abs(on.probe[dof]).max()),
+                "max_abs_uncoupled": float(np.abs(off.probe[dof]).max()),
+            }
+    log("figs 6-11 done")
+
+    # Figs. 12-16: stick-slip at 110 rpm on the rotary table (undamped, as the paper)
+    res = simulate(cfg, paper, duration_s=stick_slip_duration_s, record_nodes=[0], settle_s=stick_slip_duration_s / 3)
+    from .dynamics import StringDynamics
+
+    dyn = StringDynamics(cfg, paper)
+    joint = int(np.argmin(np.abs(dyn.model.node_height_m - 200.0)))
+    res_joint = simulate(cfg, paper, duration_s=stick_slip_duration_s, record_nodes=[joint],
+                         settle_s=stick_slip_duration_s / 3)
+    t = res.t_s
+    omega = dyn.frame_speed_rad_s
+    joint_speed = omega + np.gradient(res_joint.node_displacements[joint][:, 5], t)
+    window = t >= t[-1] - 20.0
+    s = res.signals
+    plot_traces(None, {"rotary table": (t, s["surface_speed_rad_s"] * RAD_S_TO_RPM)}, fig("fig12_table_speed.png"),
+                "speed (rpm)", "fig12: rotary table speed")
+    plot_traces(None, {"200 m above the bit": (t, joint_speed * RAD_S_TO_RPM)}, fig("fig13_speed_200m_above_bit.png"),
+                "speed (rpm)", "fig13: speed 200 m above the bit")
+    traces14 = {"reduced order": (t[window], s["bit_speed_rad_s"][window] * RAD_S_TO_RPM)}
+    traces15 = {"reduced order": (t[window], s["tob_n_m"][window])}
+    entry = {}
+    if full_order:
+        full = simulate(cfg, SimulationOptions(order="full", damping_ratio=0.0, rtol=1e-7),
+                        duration_s=stick_slip_duration_s, settle_s=stick_slip_duration_s / 3)
+        wf = full.t_s >= full.t_s[-1] - 20.0
+        traces14["full order"] = (full.t_s[wf], full.signals["bit_speed_rad_s"][wf] * RAD_S_TO_RPM)
+        traces15["full order"] = (full.t_s[wf], full.signals["tob_n_m"][wf])
+        entry["full_order"] = full.summary()
+    plot_traces(None, traces14, fig("fig14_bit_speed.png"), "bit speed (rpm)", "fig14: bit speed, 20 s of developed stick-slip")
+    plot_traces(None, traces15, fig("fig15_torque_on_bit.png"), "TOB (N m)", "fig15: torque on bit")
+    relative = s["bit_angle_rad"] - omega * t
+    relative = relative - relative[window].mean()
+    plot_traces(None, {"bit": (relative[window], s["bit_speed_rad_s"][window])}, fig("fig16_phase_plane.png"),
+                "bit speed (rad/s)", "fig16: bit angle relative to the table (x, rad) against bit speed")
+    red = res.summary()
+    entry.update({
+        "reduced_order": red,
+        "table_speed_rad_s": omega,
+        "bit_speed_max_over_table": red["bit_speed_max_rad_s"] / omega,
+        "stick_slip_frequency_hz": _dominant_frequency_hz(t[window], s["bit_speed_rad_s"][window]),
+        "tob_mean_while_slipping_n_m": float(s["tob_n_m"][window][s["bit_speed_rad_s"][window] > 0.5 * omega].mean()),
+        "speed_200m_above_bit_max_rad_s": float(joint_speed[window].max()),
+        "phase_plane_angle_range_rad": [float(relative[window].min()), float(relative[window].max())],
+    })
+    summary["figures"]["fig12-16"] = entry
+    summary["wall_time_s"] = time.perf_counter() - started
+    with open(os.path.join(out_dir, "summary.json"), "w") as fh:
+        json.dump(summary, fh, indent=2, default=lambda x: None if isinstance(x, float) and not math.isfinite(x) else x)
+    return summary
