@@ -37,8 +37,15 @@ from dataclasses import dataclass, replace
 import numpy as np
 import scipy.linalg as sla
 
-from .bit_rock import friction_profile, rate_of_penetration
+from .bit_rock import rop_law, tob_law, wob_law
 from .config import DrillStringConfig
+from .drive import (
+    SPEED_CONTROL,
+    TORQUE_CONTROL,
+    drawworks_rate_law,
+    integrator_rate_law,
+    motor_torque_law,
+)
 from .element import DOFS_PER_NODE
 from .modal import RealModes, real_modes
 from .model import DrillStringModel
@@ -73,7 +80,9 @@ class SimulationOptions:
     bit_rock : bool
         Include the bit-rock interaction (False for the paper's free/forced responses).
     sim_dt_s : float
-        Step of the reduced-order integrator (s), > 0.
+        Step of the reduced-order integrator (s), in (0, 0.1].  Default 0.02: the stick-slip
+        statistics agree to 0.1 % with steps of 0.0025 s (the linear part is exact; the
+        step only samples the bit and wall forces).
     rtol : float
         Relative tolerance of the full-order integrator.
     initial_lateral_offset_m : float
@@ -87,7 +96,7 @@ class SimulationOptions:
     damping_ratio: float = 0.005
     coupling: bool = True
     bit_rock: bool = True
-    sim_dt_s: float = 0.01
+    sim_dt_s: float = 0.02
     rtol: float = 1e-8
     initial_lateral_offset_m: float = 1e-3
 
@@ -194,12 +203,15 @@ class StringDynamics:
     def reduced_basis(self, indices) -> tuple[np.ndarray, np.ndarray, list[str]]:
         """Modal basis enriched with static correction shapes: (Phi (n, m), lambda (m,), kinds).
 
-        The kept modes are completed by the static responses K^+ b of the bit's axial force,
-        the bit torque and (top drive) the motor torque, made M-orthogonal to the kept modes
-        and diagonalised among themselves (Rayleigh-Ritz), labelled ``static``.  Without
-        them a handful of modes represents the strain near the bit poorly, and with it the
-        axial-bending coupling (mode-acceleration correction).  Skipped when ``bit_rock`` is
-        off and the basis serves a free-response case.
+        The kept modes are completed by the static responses K^+ b of the bit's axial force
+        and (top drive) the motor torque, made M-orthogonal to the kept modes and
+        diagonalised among themselves (Rayleigh-Ritz), labelled ``static``.  Without the
+        axial one a handful of modes represents the strain near the bit poorly, and with it
+        the axial-bending coupling (mode-acceleration correction): the buckled collar's
+        lateral growth then matches the full order.  The bit torque gets no such shape on
+        purpose: its static shape is stiff (about 17 Hz) with a large bit participation, and
+        the explicit bit friction on it made the statistics depend on the step.  Skipped
+        when ``bit_rock`` is off and the basis serves a free-response case.
         """
         idx = np.asarray(indices, dtype=int)
         modes = self.modes
@@ -208,7 +220,7 @@ class StringDynamics:
         kinds = [modes.kinds[i] for i in idx]
         if not self.options.bit_rock:
             return phi, lam, kinds
-        loads = [self.row_bit_u, self.row_bit_phi] + ([self.row_top_phi] if self.top_drive else [])
+        loads = [self.row_bit_u] + ([self.row_top_phi] if self.top_drive else [])
         loads = [b for b in loads if np.any(b)]
         elastic = np.array([k != "rigid" for k in modes.kinds])
         all_phi = modes.shapes[:, elastic]
@@ -246,10 +258,9 @@ class StringDynamics:
         bit_cfg = cfg.bit
         load = np.zeros(self.model.n_dofs)
         if self.options.bit_rock:
-            wob0 = self.static_wob_n + bit_cfg.formation_stiffness_n_m * bit_cfg.depth_of_cut_m * (1 - math.sin(bit_angle_rad))
-            tob0 = bit_cfg.friction_coefficient * wob0 * bit_cfg.friction_radius_m * float(
-                friction_profile(self.frame_speed_rad_s, bit_cfg.alpha1, bit_cfg.alpha2)
-            )
+            wob0 = float(wob_law(bit_angle_rad, self.static_wob_n, bit_cfg.formation_stiffness_n_m, bit_cfg.depth_of_cut_m))
+            tob0 = float(tob_law(wob0, self.frame_speed_rad_s, bit_cfg.friction_coefficient, bit_cfg.friction_radius_m,
+                                 bit_cfg.alpha1, bit_cfg.alpha2))
             load += -tob0 * self.row_bit_phi - (wob0 - self.static_wob_n) * self.row_bit_u
             if self.top_drive:
                 load += tob0 * self.row_top_phi
@@ -273,23 +284,18 @@ class StringDynamics:
 
     # ----------------------------------------------------------- force laws
     def drive_torque(self, top_speed_rad_s, integrator_state, speed_set_rad_s, torque_cmd_n_m, control_mode: str):
-        """Motor torque (N m) of the top drive, clipped to the torque limit; zero past the speed limit
-        for positive torque."""
+        """Motor torque (N m) of the top drive (:func:`drill_env.drive.motor_torque_law`)."""
         td = self.config.top_drive
-        if control_mode == "torque":
-            torque = torque_cmd_n_m
-        else:
-            error = speed_set_rad_s - top_speed_rad_s
-            torque = self.speed_kp * error + self.speed_ki * integrator_state
-        torque = np.clip(torque, -td.max_torque_n_m, td.max_torque_n_m)
-        return np.where((top_speed_rad_s > td.max_speed_rad_s) & (torque > 0), 0.0, torque)
+        return motor_torque_law(top_speed_rad_s, integrator_state, speed_set_rad_s, torque_cmd_n_m,
+                                control_mode_code(control_mode), self.speed_kp, self.speed_ki,
+                                td.max_torque_n_m, td.max_speed_rad_s)
 
     def bit_forces(self, bit_angle_rad, bit_speed_rad_s, applied_wob_n):
         """(WOB, TOB, ROP) at the bit: paper eqs. 18-21 around the applied WOB set point."""
         b = self.config.bit
-        wob = applied_wob_n + b.formation_stiffness_n_m * b.depth_of_cut_m * (1.0 - np.sin(bit_angle_rad))
-        tob = b.friction_coefficient * wob * b.friction_radius_m * friction_profile(bit_speed_rad_s, b.alpha1, b.alpha2)
-        return wob, tob, rate_of_penetration(wob, bit_speed_rad_s, b)
+        wob = wob_law(bit_angle_rad, applied_wob_n, b.formation_stiffness_n_m, b.depth_of_cut_m)
+        tob = tob_law(wob, bit_speed_rad_s, b.friction_coefficient, b.friction_radius_m, b.alpha1, b.alpha2)
+        return wob, tob, rop_law(wob, bit_speed_rad_s, b.depth_of_cut_m, b.mean_wob_n)
 
     def wall_forces(self, v, w, v_dot, w_dot, node_spin_rad_s):
         """Wall contact on nodal arrays (..., n_nodes): (F_v, F_w, torque)."""
@@ -299,22 +305,28 @@ class StringDynamics:
             wall.contact_stiffness_n_m, wall.friction_coefficient, wall.friction_speed_m_s,
         )
 
-    def advance_drive_states(self, integrator_state, applied_wob_n, top_speed_rad_s, speed_set_rad_s, wob_set_n,
-                             motor_torque_n_m, dt_s: float):
-        """Explicit update of the PI integrator (anti-windup: frozen while saturated against the
-        error) and of the draw-works lag with its rate limit."""
-        td, dw = self.config.top_drive, self.config.drawworks
-        error = speed_set_rad_s - top_speed_rad_s
-        saturated = (np.abs(motor_torque_n_m) >= td.max_torque_n_m) & (np.sign(error) == np.sign(motor_torque_n_m))
-        integrator_state = integrator_state + np.where(saturated, 0.0, error) * dt_s
-        # exact first-order step when the rate limit is inactive, capped by the rate limit
-        lag = (wob_set_n - applied_wob_n) * (1.0 - math.exp(-dt_s / dw.time_constant_s))
-        step = np.clip(lag, -dw.rate_limit_n_s * dt_s, dw.rate_limit_n_s * dt_s)
-        return integrator_state, applied_wob_n + step
+    def integrator_rate(self, top_speed_rad_s, speed_set_rad_s, motor_torque_n_m):
+        """d/dt of the PI integral (anti-windup; :func:`drill_env.drive.integrator_rate_law`)."""
+        return integrator_rate_law(top_speed_rad_s, speed_set_rad_s, motor_torque_n_m,
+                                   self.config.top_drive.max_torque_n_m)
+
+    def wob_rate(self, applied_wob_n, wob_set_n):
+        """d/dt of the applied WOB (N/s) through the draw-works lag and rate limit."""
+        dw = self.config.drawworks
+        return drawworks_rate_law(applied_wob_n, wob_set_n, dw.time_constant_s, dw.rate_limit_n_s)
 
     def node_spin(self, node_phi_dot):
         """Absolute spin speed of every node (rad/s)."""
         return self.frame_speed_rad_s + node_phi_dot
+
+
+def control_mode_code(control_mode: str) -> float:
+    """0.0 for "speed", 1.0 for "torque" (the kernels' encoding)."""
+    if control_mode == "speed":
+        return SPEED_CONTROL
+    if control_mode == "torque":
+        return TORQUE_CONTROL
+    raise ValueError(f"control_mode must be 'speed' or 'torque', got {control_mode!r}")
 
 
 SIGNALS = (

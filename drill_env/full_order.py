@@ -4,7 +4,8 @@ Solves the equations of :mod:`drill_env.dynamics` in physical coordinates:
 
     (M + Me(e)) e'' = Q - K e - (C + Omega G) e' - f_nl(e) - h(e')
 
-with the exact state-dependent mass (a dense solve per evaluation) and the damping matrix
+with the state-dependent mass solved to round-off (fixed-point sweeps on the Cholesky
+factor of M, since |M^-1 Me| ~ |theta| << 1) and the damping matrix
 C = M Phi diag(2 zeta omega) Phi^T M over all modes.  The drive states (PI integrator,
 applied WOB) are integrated alongside.  Slow by design: it is the yardstick for the
 reduced-order model.
@@ -43,6 +44,7 @@ class FullOrderSimulator:
         self.node_phi = d.node_rows["phi"]
         self.has_lateral = bool(np.any(self.node_v) or np.any(self.node_w))
         self.evaluations = 0
+        self.mass_iterations = 3
         self.constant_force = None  # optional free-DOF force added at every evaluation
 
     def set_constant_force(self, force_free) -> None:
@@ -87,17 +89,14 @@ class FullOrderSimulator:
         model = d.model
         if d.options.coupling:
             rhs -= model.nonlinear_internal_force(e) + model.coupling_velocity_force(e, ed)
-            edd = np.linalg.solve(self.M + model.coupling_mass(e).toarray(), rhs)
-        else:
-            edd = sla.cho_solve(self._M_factor, rhs)
-        # drive states
-        td = d.config.top_drive
-        error = speed_set - top_speed
-        saturated = d.top_drive and abs(motor) >= td.max_torque_n_m and np.sign(error) == np.sign(motor)
-        dz = 0.0 if (saturated or not d.top_drive) else error
-        dw = d.config.drawworks
-        dwob = float(np.clip((wob_set - applied) / dw.time_constant_s, -dw.rate_limit_n_s, dw.rate_limit_n_s))
-        return np.concatenate([ed, edd, [dz, dwob]])
+        edd = sla.cho_solve(self._M_factor, rhs)
+        if d.options.coupling:
+            # (M + Me(e)) e'' = rhs by fixed-point iteration on M e'' = rhs - Me(e) e'':
+            # |M^-1 Me| ~ |theta| << 1, so a few sweeps reach round-off
+            for _ in range(self.mass_iterations):
+                edd = sla.cho_solve(self._M_factor, rhs - model.coupling_mass_times(e, edd))
+        dz = float(d.integrator_rate(top_speed, speed_set, motor)) if d.top_drive else 0.0
+        return np.concatenate([ed, edd, [dz, float(d.wob_rate(applied, wob_set))]])
 
     def run(self, duration_s: float, sample_dt_s: float, speed_set_rad_s: float, wob_set_n: float,
             torque_cmd_n_m: float = 0.0, control_mode: str = "speed", y0=None, bit_angle_rad: float = 0.0):

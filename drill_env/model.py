@@ -286,6 +286,11 @@ class DrillStringModel:
             :, self.free_dofs
         ].tocsr()
 
+    def coupling_mass_times(self, e_free: np.ndarray, vector_free: np.ndarray) -> np.ndarray:
+        """Me(e) @ vector on the free DOFs, element by element (no matrix assembled)."""
+        me = self.elements.coupling_mass(self.element_states(e_free))
+        return self._scatter(np.einsum("eij,ej->ei", me, self.element_states(vector_free)))
+
     def coupling_velocity_force(self, e_free: np.ndarray, e_dot_free: np.ndarray) -> np.ndarray:
         """Velocity-quadratic coupling force h(e, e_dot) on the free DOFs (left-hand side)."""
         return self._scatter(self.elements.coupling_velocity_force(None, self.element_states(e_dot_free)))

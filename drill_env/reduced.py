@@ -35,7 +35,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from .dynamics import StringDynamics
+from . import kernels
+from .dynamics import SIGNALS, StringDynamics, control_mode_code
 
 
 def _quadratic_tensor(func, basis: np.ndarray) -> np.ndarray:
@@ -118,9 +119,9 @@ class ReducedOrderSimulator:
         aug[m : 2 * m, 2 * m : 3 * m] = np.eye(m)
         aug[2 * m : 3 * m, 3 * m :] = np.eye(m)
         ex = sla.expm(aug * self.dt_s)
-        self._E_T = np.ascontiguousarray(ex[: 2 * m, : 2 * m].T)
-        self._F1_T = np.ascontiguousarray(ex[: 2 * m, 2 * m : 3 * m].T)
-        self._F2dt_T = np.ascontiguousarray(ex[: 2 * m, 3 * m :].T / self.dt_s)
+        self._E = np.ascontiguousarray(ex[: 2 * m, : 2 * m])
+        self._F1 = np.ascontiguousarray(ex[: 2 * m, 2 * m : 3 * m])
+        self._F2dt = np.ascontiguousarray(ex[: 2 * m, 3 * m :] / self.dt_s)
         # signal rows in modal coordinates
         self.c_bit_phi = d.row_bit_phi @ phi
         self.c_bit_u = d.row_bit_u @ phi
@@ -130,16 +131,19 @@ class ReducedOrderSimulator:
         self.P_v = d.node_rows["v"] @ phi
         self.P_w = d.node_rows["w"] @ phi
         self.P_phi = d.node_rows["phi"] @ phi
-        self.K_w_T = np.ascontiguousarray((phi.T @ d.stiffness_per_wob @ phi).T)
+        self.K_w = phi.T @ d.stiffness_per_wob @ phi
         self.has_lateral = bool(np.any(self.P_v) or np.any(self.P_w))
         self.constant_force = None  # optional modal force (m,) added at every step
         self.coupling = d.options.coupling
         if self.coupling:
             model = d.model
-            self._N = _quadratic_tensor(model.nonlinear_internal_force, phi).reshape(m, m * m).T.copy()
-            self._H = _quadratic_tensor(lambda v: model.coupling_velocity_force(None, v), phi).reshape(m, m * m).T.copy()
-            T = np.stack([phi.T @ (model.coupling_mass(phi[:, k]) @ phi) for k in range(m)], axis=2)  # (i, j, k)
-            self._T = T.reshape(m, m * m).T.copy()  # contracts with rhs_j q_k
+            N = _quadratic_tensor(model.nonlinear_internal_force, phi)
+            H = _quadratic_tensor(lambda v: model.coupling_velocity_force(None, v), phi)
+            T = np.stack([phi.T @ (model.coupling_mass(phi[:, k]) @ phi) for k in range(m)], axis=2)  # T[i, j, k]
+            self._tensors = tuple(x for t in (N, H, T) for x in kernels.pair_compressed(t))
+        else:
+            self._tensors = (np.zeros((0, 2), dtype=np.int64), np.zeros((m, 0))) * 3
+        self._kernel_arrays()
 
     # --------------------------------------------------------------- state
     def initial_state(self, batch: int = 1, bit_angle_rad: float = 0.0, wob_n: float | None = None) -> ReducedState:
@@ -160,94 +164,101 @@ class ReducedOrderSimulator:
             np.zeros(batch),
         )
 
-    # ---------------------------------------------------------------- forces
-    def forces(self, x, frame_angle, integrator, applied_wob, speed_set, torque_cmd, control_mode: str):
-        """Modal force n(x) (B, m), motor torque (B,) and top speed (B,)."""
+    # ---------------------------------------------------------------- kernel
+    def _kernel_arrays(self):
         d = self.dynamics
-        m = self.n_modes
-        q = x[:, :m]
-        qd = x[:, m:]
-        omega = d.frame_speed_rad_s
-        f = np.zeros_like(q)
-        if d.options.bit_rock:
-            bit_speed = omega + qd @ self.c_bit_phi
-            bit_angle = frame_angle + q @ self.c_bit_phi
-            wob, tob, _ = d.bit_forces(bit_angle, bit_speed, applied_wob)
-            f -= tob[:, None] * self.c_bit_phi + (wob - d.static_wob_n)[:, None] * self.c_bit_u
-        if self.has_lateral:
-            f -= (applied_wob - d.static_wob_n)[:, None] * (q @ self.K_w_T)
-        top_speed = omega + qd @ self.c_top_phi
-        if d.top_drive:
-            motor = d.drive_torque(top_speed, integrator, speed_set, torque_cmd, control_mode)
-            f += motor[:, None] * self.c_top_phi
-        else:
-            motor = np.zeros(q.shape[0])
-        if d.wall_on and self.has_lateral:
-            fv, fw, tw = d.wall_forces(q @ self.P_v.T, q @ self.P_w.T, qd @ self.P_v.T, qd @ self.P_w.T,
-                                       d.node_spin(qd @ self.P_phi.T))
-            f += fv @ self.P_v + fw @ self.P_w + tw @ self.P_phi
-        if self.constant_force is not None:
-            f += self.constant_force
-        if self.coupling:
-            b = q.shape[0]
-            f -= (q[:, :, None] * q[:, None, :]).reshape(b, m * m) @ self._N
-            f -= (qd[:, :, None] * qd[:, None, :]).reshape(b, m * m) @ self._H
-            rhs = f - q * self.eigenvalues - qd @ self.damping.T
-            f -= (rhs[:, :, None] * q[:, None, :]).reshape(b, m * m) @ self._T
-        return f, motor, top_speed
+        cfg = d.config
+        b, td, wall, dw = cfg.bit, cfg.top_drive, cfg.wall, cfg.drawworks
+        sc = np.zeros(kernels.N_SCALARS)
+        sc[kernels.S_OMEGA] = d.frame_speed_rad_s
+        sc[kernels.S_W0_STATIC] = d.static_wob_n
+        sc[kernels.S_KF] = b.formation_stiffness_n_m
+        sc[kernels.S_X0] = b.depth_of_cut_m
+        sc[kernels.S_MU] = b.friction_coefficient
+        sc[kernels.S_R] = b.friction_radius_m
+        sc[kernels.S_A1] = b.alpha1
+        sc[kernels.S_A2] = b.alpha2
+        sc[kernels.S_W0_ROP] = b.mean_wob_n
+        sc[kernels.S_KP] = d.speed_kp
+        sc[kernels.S_KI] = d.speed_ki
+        sc[kernels.S_TMAX] = td.max_torque_n_m
+        sc[kernels.S_WMAX] = td.max_speed_rad_s
+        sc[kernels.S_WALL_K] = wall.contact_stiffness_n_m
+        sc[kernels.S_WALL_MU] = wall.friction_coefficient
+        sc[kernels.S_WALL_VREG] = wall.friction_speed_m_s
+        sc[kernels.S_DW_TAU] = dw.time_constant_s
+        sc[kernels.S_DW_RATE] = dw.rate_limit_n_s
+        sc[kernels.S_DT] = self.dt_s
+        sc[kernels.S_HOOK0] = d.model.gravity.hook_load_n
+        fl = np.zeros(kernels.N_FLAGS, dtype=np.int64)
+        fl[kernels.F_BIT_ROCK] = d.options.bit_rock
+        fl[kernels.F_LATERAL] = self.has_lateral
+        fl[kernels.F_TOP_DRIVE] = d.top_drive
+        fl[kernels.F_WALL] = d.wall_on
+        fl[kernels.F_COUPLING] = self.coupling
+        fl[kernels.F_CONST_FORCE] = self.constant_force is not None
+        const = self.constant_force if self.constant_force is not None else np.zeros(self.n_modes)
+        c = np.ascontiguousarray
+        self._args = (
+            c(self._E), c(self._F1), c(self._F2dt), c(self.eigenvalues), c(self.damping),
+            c(self.c_bit_phi), c(self.c_bit_u), c(self.c_top_phi), c(self.c_surface_torque), c(self.c_hook_load),
+            c(self.K_w), c(self.P_v), c(self.P_w), c(self.P_phi), c(d.node_clearance_m), c(d.node_outer_radius_m),
+            *self._tensors, c(const, dtype=float), sc, fl,
+        )
 
-    def step(self, state: ReducedState, speed_set_rad_s, wob_set_n, torque_cmd_n_m=0.0, control_mode: str = "speed") -> ReducedState:
-        """Advance every string by one step dt (in place; also returned)."""
-        d = self.dynamics
-        dt = self.dt_s
-        x = state.modal
-        u0, motor, top_speed = self.forces(x, state.frame_angle_rad, state.integrator, state.applied_wob_n,
-                                           speed_set_rad_s, torque_cmd_n_m, control_mode)
-        a = x @ self._E_T + u0 @ self._F1_T
-        u1, _, _ = self.forces(a, state.frame_angle_rad + d.frame_speed_rad_s * dt, state.integrator,
-                               state.applied_wob_n, speed_set_rad_s, torque_cmd_n_m, control_mode)
-        state.modal = a + (u1 - u0) @ self._F2dt_T
-        if d.top_drive or np.any(state.applied_wob_n != wob_set_n):
-            state.integrator, state.applied_wob_n = d.advance_drive_states(
-                state.integrator, state.applied_wob_n, top_speed, speed_set_rad_s, wob_set_n, motor, dt)
-        state.frame_angle_rad = state.frame_angle_rad + d.frame_speed_rad_s * dt
-        state.time_s = state.time_s + dt
+    def _broadcast(self, value, batch: int, name: str) -> np.ndarray:
+        arr = np.asarray(value, dtype=float)
+        if arr.ndim == 0:
+            return np.full(batch, float(arr))
+        if arr.shape != (batch,):
+            raise ValueError(f"{name} must be a scalar or have shape ({batch},), got {arr.shape}")
+        return np.ascontiguousarray(arr)
+
+    def run(self, state: ReducedState, n_steps: int, speed_set_rad_s, wob_set_n, torque_cmd_n_m=0.0,
+            control_mode: str = "speed", record_every: int = 0, record_modal: bool = False):
+        """Advance every string by ``n_steps`` steps (state updated in place).
+
+        With ``record_every`` > 0 the signals are recorded every ``record_every`` steps
+        (the initial state included) and returned as (signals (n_rec, B, 10) in the order
+        of :data:`~drill_env.dynamics.SIGNALS`, modal displacements (n_rec, B, m) or None);
+        recording stops early when a state stops being finite.
+        """
+        batch = state.modal.shape[0]
+        speed = self._broadcast(speed_set_rad_s, batch, "speed_set_rad_s")
+        wob = self._broadcast(wob_set_n, batch, "wob_set_n")
+        torque = self._broadcast(torque_cmd_n_m, batch, "torque_cmd_n_m")
+        n_rec = n_steps // record_every + 1 if record_every > 0 else 0
+        rec = np.zeros((n_rec, batch, kernels.N_SIGNALS))
+        rec_modal = np.zeros((n_rec if record_modal else 0, batch, self.n_modes))
+        for name in ("modal", "frame_angle_rad", "integrator", "applied_wob_n"):
+            arr = getattr(state, name)
+            if not (arr.flags.c_contiguous and arr.dtype == np.float64):
+                setattr(state, name, np.ascontiguousarray(arr, dtype=float))
+        written = kernels.etd2_run(
+            state.modal, state.frame_angle_rad, state.integrator, state.applied_wob_n, speed, wob, torque,
+            control_mode_code(control_mode), int(n_steps), int(record_every), rec, rec_modal, *self._args)
+        state.time_s = state.time_s + n_steps * self.dt_s
+        if record_every > 0:
+            return rec[:written], (rec_modal[:written] if record_modal else None)
+        return None
+
+    def step(self, state: ReducedState, speed_set_rad_s, wob_set_n, torque_cmd_n_m=0.0, control_mode: str = "speed",
+             n_steps: int = 1) -> ReducedState:
+        """Advance every string by ``n_steps`` (default one) steps dt, in place; returns the state."""
+        self.run(state, n_steps, speed_set_rad_s, wob_set_n, torque_cmd_n_m, control_mode)
         return state
 
     # --------------------------------------------------------------- signals
     def signals(self, state: ReducedState, speed_set_rad_s, torque_cmd_n_m=0.0, control_mode: str = "speed") -> dict:
         """The recorded signals (SI) of every string, each an array (B,)."""
-        d = self.dynamics
-        m = self.n_modes
-        q = state.modal[:, :m]
-        qd = state.modal[:, m:]
-        omega = d.frame_speed_rad_s
-        bit_speed = omega + qd @ self.c_bit_phi
-        bit_angle = state.frame_angle_rad + q @ self.c_bit_phi
-        if d.options.bit_rock:
-            wob, tob, rop = d.bit_forces(bit_angle, bit_speed, state.applied_wob_n)
-        else:
-            wob = tob = rop = np.zeros_like(bit_speed)
-        top_speed = omega + qd @ self.c_top_phi
-        motor = (d.drive_torque(top_speed, state.integrator, speed_set_rad_s, torque_cmd_n_m, control_mode)
-                 if d.top_drive else np.zeros_like(top_speed))
-        lateral = np.sqrt((q @ self.P_v.T) ** 2 + (q @ self.P_w.T) ** 2).max(axis=1)
-        return {
-            "surface_speed_rad_s": top_speed,
-            "surface_torque_n_m": q @ self.c_surface_torque,
-            "motor_torque_n_m": motor,
-            "hook_load_n": d.model.gravity.hook_load_n + q @ self.c_hook_load,
-            "bit_angle_rad": bit_angle,
-            "bit_speed_rad_s": bit_speed,
-            "tob_n_m": tob,
-            "wob_n": wob,
-            "rop_m_s": rop,
-            "max_lateral_m": lateral,
-        }
+        probe = state.copy()
+        rec, _ = self.run(probe, 0, speed_set_rad_s, probe.applied_wob_n, torque_cmd_n_m, control_mode, record_every=1)
+        return {name: rec[0, :, i].copy() for i, name in enumerate(SIGNALS)}
 
     def set_constant_force(self, force_free) -> None:
         """Apply a constant generalised force (free-DOF vector, N / N m) from now on; None removes it."""
         self.constant_force = None if force_free is None else self.basis.T @ np.asarray(force_free, dtype=float)
+        self._kernel_arrays()
 
     def project(self, e_free: np.ndarray) -> np.ndarray:
         """Modal coordinates Phi^T M e of free-DOF vector(s) (mass-metric projection)."""

@@ -205,33 +205,17 @@ def simulate(
         sim = ReducedOrderSimulator(dyn)
         every = _sample_every(sim.dt_s, sample_dt_s)
         n_steps = int(round(duration_s / sim.dt_s))
-        n_samples = n_steps // every + 1
         state = sim.initial_state()
         if initial_modal_state is not None:
             state.modal[0] = np.asarray(initial_modal_state, dtype=float)
-        out = {name: np.empty(n_samples) for name in SIGNALS}
-        modal = np.empty((n_samples, sim.n_modes)) if nodes else None
-        t = np.empty(n_samples)
         started = time.perf_counter()
-        k_sample = 0
-        for k in range(n_steps + 1):
-            if k % every == 0 and k_sample < n_samples:
-                sig = sim.signals(state, speed)
-                for name in SIGNALS:
-                    out[name][k_sample] = sig[name][0]
-                if modal is not None:
-                    modal[k_sample] = state.modal[0, : sim.n_modes]
-                t[k_sample] = k * sim.dt_s
-                k_sample += 1
-                if not (np.all(np.isfinite(state.modal)) and sig["max_lateral_m"][0] < DIVERGENCE_LATERAL_M):
-                    break
-            if k < n_steps:
-                sim.step(state, speed, wob)
+        rec, modal = sim.run(state, n_steps, speed, wob, record_every=every, record_modal=bool(nodes))
         wall = time.perf_counter() - started
-        t, out = t[:k_sample], {kk: v[:k_sample] for kk, v in out.items()}
+        t = np.arange(rec.shape[0]) * (every * sim.dt_s)
+        out = {name: rec[:, 0, i] for i, name in enumerate(SIGNALS)}
         node_disp = {}
         if nodes:
-            e_full = dyn.model.expand(sim.physical(modal[:k_sample]))
+            e_full = dyn.model.expand(sim.physical(modal[:, 0]))
             node_disp = {n: e_full[:, full_rows[n]] for n in nodes}
         n_modes = sim.n_modes
     else:
@@ -349,16 +333,11 @@ def response(
         state.modal[0, m:] = sim.project(ed0)
         every = _sample_every(sim.dt_s, sample_dt_s)
         n_steps = int(round(duration_s / sim.dt_s))
-        history = []
-        times = []
         started = time.perf_counter()
-        for step in range(n_steps + 1):
-            if step % every == 0:
-                history.append(state.modal[0, :m].copy())
-                times.append(step * sim.dt_s)
-            if step < n_steps:
-                sim.step(state, dyn.frame_speed_rad_s, dyn.static_wob_n)
+        _, modal = sim.run(state, n_steps, dyn.frame_speed_rad_s, dyn.static_wob_n, record_every=every, record_modal=True)
         wall = time.perf_counter() - started
+        history = modal[:, 0]
+        times = np.arange(history.shape[0]) * (every * sim.dt_s)
         e_hist = sim.physical(np.array(history))
         t = np.array(times)
         n_modes = m

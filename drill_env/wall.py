@@ -1,11 +1,45 @@
 """Wellbore-wall contact: penalty normal force and regularised Coulomb friction (SI units).
 
-Works on nodal arrays with any leading (batch) shape; the last axis is the node.
+The law is written once, for one node (:func:`wall_node`, compiled by Numba); the
+reduced-order kernel calls it node by node, and :func:`wall_contact` applies it to NumPy
+arrays of any leading (batch) shape whose last axis is the node.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
+
+
+@njit(cache=True, inline="always")
+def wall_node(v, w, v_dot, w_dot, spin, clearance, radius, stiffness, mu, v_reg):
+    """(F_v, F_w, torque) of the wall on one node; see :func:`wall_contact`."""
+    r = math.sqrt(v * v + w * w)
+    pen = r - clearance
+    if pen <= 0.0:
+        return 0.0, 0.0, 0.0
+    fn = stiffness * pen
+    nv = v / r
+    nw = w / r
+    fv = -fn * nv
+    fw = -fn * nw
+    torque = 0.0
+    if mu > 0.0:
+        slip = spin * radius + (-nw * v_dot + nv * w_dot)
+        ft = -mu * fn * math.tanh(slip / v_reg)
+        fv -= ft * nw
+        fw += ft * nv
+        torque = ft * radius
+    return fv, fw, torque
+
+
+@njit(cache=True)
+def _wall_flat(v, w, v_dot, w_dot, spin, clearance, radius, stiffness, mu, v_reg, fv, fw, tq):
+    for i in range(v.shape[0]):
+        fv[i], fw[i], tq[i] = wall_node(v[i], w[i], v_dot[i], w_dot[i], spin[i], clearance[i], radius[i],
+                                        stiffness, mu, v_reg)
 
 
 def wall_contact(v_m, w_m, v_dot_m_s, w_dot_m_s, spin_rad_s, clearance_m, outer_radius_m,
@@ -41,19 +75,10 @@ def wall_contact(v_m, w_m, v_dot_m_s, w_dot_m_s, spin_rad_s, clearance_m, outer_
     spin * R + (v_dot, w_dot) . t, t = (-n_w, n_v) (right-hand rule about +x); friction
     -mu F_n tanh(slip / v_reg) acts along t and its moment R * that about the axis.
     """
-    r = np.sqrt(v_m * v_m + w_m * w_m)
-    penetration = np.maximum(r - clearance_m, 0.0)
-    fn = stiffness_n_m * penetration
-    safe_r = np.where(r > 0.0, r, 1.0)
-    nv = v_m / safe_r
-    nw = w_m / safe_r
-    force_v = -fn * nv
-    force_w = -fn * nw
-    torque = np.zeros_like(fn)
-    if friction_coefficient > 0.0:
-        slip = spin_rad_s * outer_radius_m + (-nw * v_dot_m_s + nv * w_dot_m_s)
-        ft = -friction_coefficient * fn * np.tanh(slip / friction_speed_m_s)
-        force_v = force_v - ft * nw
-        force_w = force_w + ft * nv
-        torque = ft * outer_radius_m
-    return force_v, force_w, torque
+    arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in
+                                   (v_m, w_m, v_dot_m_s, w_dot_m_s, spin_rad_s, clearance_m, outer_radius_m)))
+    shape = arrays[0].shape
+    flat = [np.array(a, dtype=float, copy=True).ravel() for a in arrays]
+    out = [np.empty(flat[0].size) for _ in range(3)]
+    _wall_flat(*flat, float(stiffness_n_m), float(friction_coefficient), float(friction_speed_m_s), *out)
+    return tuple(o.reshape(shape) for o in out)

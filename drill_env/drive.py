@@ -1,0 +1,60 @@
+"""Surface drive and draw-works laws (SI units), compiled by Numba as NumPy ufuncs.
+
+Written once and used both by NumPy code (the full-order reference, signals) and inside
+the reduced-order kernel (:mod:`drill_env.kernels`).
+
+* Top-drive motor torque: speed control T = kp (w_set - w) + ki z with z the integral of
+  the speed error, or a direct torque command; clipped to +/- the torque limit, and no
+  driving torque past the speed limit.
+* PI integrator rate: the speed error, frozen while the motor saturates in the error's
+  direction (anti-windup).
+* Draw-works: the applied WOB follows its set point through a first-order lag (exact step
+  for a piecewise-constant set point) capped by a rate limit.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import vectorize
+
+SPEED_CONTROL = 0.0
+TORQUE_CONTROL = 1.0
+
+
+@vectorize(["float64(float64, float64, float64, float64, float64, float64, float64, float64, float64)"], cache=True)
+def motor_torque_law(top_speed_rad_s, integrator_rad, speed_set_rad_s, torque_cmd_n_m, torque_mode,
+                     kp_n_m_s, ki_n_m, max_torque_n_m, max_speed_rad_s):
+    """Motor torque (N m) of the top drive; ``torque_mode`` 0: speed control, 1: torque command."""
+    if torque_mode > 0.5:
+        torque = torque_cmd_n_m
+    else:
+        torque = kp_n_m_s * (speed_set_rad_s - top_speed_rad_s) + ki_n_m * integrator_rad
+    torque = min(max(torque, -max_torque_n_m), max_torque_n_m)
+    if top_speed_rad_s > max_speed_rad_s and torque > 0.0:
+        torque = 0.0
+    return torque
+
+
+@vectorize(["float64(float64, float64, float64, float64)"], cache=True)
+def integrator_rate_law(top_speed_rad_s, speed_set_rad_s, motor_torque_n_m, max_torque_n_m):
+    """d z / dt (rad/s): the speed error, 0 while saturated in the error's direction."""
+    error = speed_set_rad_s - top_speed_rad_s
+    if abs(motor_torque_n_m) >= max_torque_n_m and error * motor_torque_n_m > 0.0:
+        return 0.0
+    return error
+
+
+@vectorize(["float64(float64, float64, float64, float64, float64)"], cache=True)
+def drawworks_step_law(applied_wob_n, wob_set_n, time_constant_s, rate_limit_n_s, dt_s):
+    """Applied WOB (N) after a step dt: exact first-order lag, capped at rate_limit * dt."""
+    lag = (wob_set_n - applied_wob_n) * (1.0 - math.exp(-dt_s / time_constant_s))
+    cap = rate_limit_n_s * dt_s
+    return applied_wob_n + min(max(lag, -cap), cap)
+
+
+@vectorize(["float64(float64, float64, float64, float64)"], cache=True)
+def drawworks_rate_law(applied_wob_n, wob_set_n, time_constant_s, rate_limit_n_s):
+    """d WOB / dt (N/s) of the lag with its rate limit (for continuous integrators)."""
+    rate = (wob_set_n - applied_wob_n) / time_constant_s
+    return min(max(rate, -rate_limit_n_s), rate_limit_n_s)
