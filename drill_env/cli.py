@@ -385,7 +385,7 @@ def run_reproduce(args, out=None) -> int:
     out = sys.stdout if out is None else out
     from .reproduce import reproduce_khulief2007
 
-    kwargs = dict(full_order=False, response_duration_s=3.0, stick_slip_duration_s=30.0) if args.quick else {}
+    kwargs = dict(full_order=False, response_duration_s=3.0, stick_slip_duration_s=120.0) if args.quick else {}
     summary = reproduce_khulief2007(args.out, log=lambda msg: print(msg, file=out), **kwargs)
     print(f"figures and summary.json written to {args.out} ({summary['wall_time_s']:.0f} s)", file=out)
     return 0

@@ -103,13 +103,13 @@ def plot_simulation(result, path: str, title: str = "drill string simulation") -
     fig.savefig(path, dpi=100)
 
 
-def plot_traces(t, traces: dict, path: str, ylabel: str, title: str) -> None:
-    """One panel of named traces against time (used for the paper's response figures)."""
+def plot_traces(t, traces: dict, path: str, ylabel: str, title: str, xlabel: str = "time (s)") -> None:
+    """One panel of named traces {label: (x, y)} (used for the paper's figures)."""
     fig = Figure(figsize=(7.5, 4.2), layout="constrained")
     ax = fig.subplots()
     for label, (tt, yy) in traces.items():
         ax.plot(tt, yy, label=label, lw=1.0)
-    ax.set_xlabel("time (s)")
+    ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.legend(fontsize=8)

@@ -1,8 +1,10 @@
 """``drill-env reproduce khulief2007``: the paper's Figs. 3-16 from this package's model.
 
 Writes one PNG per figure and ``summary.json`` with the figures' key numbers.  The
-paper's model is undamped; the stick-slip figures use zero modal damping accordingly
-(the package default is 0.5 %).  Nodes are the paper's, 1-based from the surface: node 3
+paper's model is undamped, and so are the transient responses (Figs. 3-11).  The
+stick-slip figures (12-16) use the package's default 0.5 % modal damping: undamped, the
+full order's highest torsional modes join the limit cycle and no reduced basis can follow
+(README), and with it the two orders agree within a few per cent.  Nodes are the paper's, 1-based from the surface: node 3
 is the probe, node 10 the excited node near mid drill pipe.  Where our numbers differ
 from the paper's figures the docstrings of the model say why (REFERENCE.md).
 """
@@ -38,7 +40,7 @@ def _dominant_frequency_hz(t: np.ndarray, x: np.ndarray) -> float:
 
 
 def reproduce_khulief2007(out_dir: str, config: DrillStringConfig | None = None, response_duration_s: float = 10.0,
-                          stick_slip_duration_s: float = 60.0, full_order: bool = True, log=print) -> dict:
+                          stick_slip_duration_s: float = 120.0, full_order: bool = True, log=print) -> dict:
     """Write the figures and summary.json into ``out_dir``; return the summary."""
     os.makedirs(out_dir, exist_ok=True)
     cfg = config if config is not None else khulief2007()
@@ -46,7 +48,7 @@ def reproduce_khulief2007(out_dir: str, config: DrillStringConfig | None = None,
     summary: dict = {"preset": "khulief2007", "figures": {}}
     node = PAPER_EXCITED_NODE - 1
     probe = PAPER_PROBE_NODE - 1
-    paper = SimulationOptions(damping_ratio=0.0)
+    drilling = SimulationOptions()
 
     def opts(**kw) -> SimulationOptions:
         base = dict(damping_ratio=0.0, rtol=1e-7)
@@ -99,14 +101,14 @@ def reproduce_khulief2007(out_dir: str, config: DrillStringConfig | None = None,
             }
     log("figs 6-11 done")
 
-    # Figs. 12-16: stick-slip at 110 rpm on the rotary table (undamped, as the paper)
-    res = simulate(cfg, paper, duration_s=stick_slip_duration_s, record_nodes=[0], settle_s=stick_slip_duration_s / 3)
+    # Figs. 12-16: stick-slip at 110 rpm on the rotary table (0.5 % damping, see above)
     from .dynamics import StringDynamics
 
-    dyn = StringDynamics(cfg, paper)
+    dyn = StringDynamics(cfg, drilling)
     joint = int(np.argmin(np.abs(dyn.model.node_height_m - 200.0)))
-    res_joint = simulate(cfg, paper, duration_s=stick_slip_duration_s, record_nodes=[joint],
-                         settle_s=stick_slip_duration_s / 3)
+    res = simulate(cfg, drilling, duration_s=stick_slip_duration_s, record_nodes=[joint],
+                   settle_s=stick_slip_duration_s / 3)
+    res_joint = res
     t = res.t_s
     omega = dyn.frame_speed_rad_s
     joint_speed = omega + np.gradient(res_joint.node_displacements[joint][:, 5], t)
@@ -120,8 +122,9 @@ def reproduce_khulief2007(out_dir: str, config: DrillStringConfig | None = None,
     traces15 = {"reduced order": (t[window], s["tob_n_m"][window])}
     entry = {}
     if full_order:
-        full = simulate(cfg, SimulationOptions(order="full", damping_ratio=0.0, rtol=1e-7),
+        full = simulate(cfg, SimulationOptions(order="full", rtol=1e-7),
                         duration_s=stick_slip_duration_s, settle_s=stick_slip_duration_s / 3)
+        log("full-order stick-slip done")
         wf = full.t_s >= full.t_s[-1] - 20.0
         traces14["full order"] = (full.t_s[wf], full.signals["bit_speed_rad_s"][wf] * RAD_S_TO_RPM)
         traces15["full order"] = (full.t_s[wf], full.signals["tob_n_m"][wf])
@@ -131,7 +134,7 @@ def reproduce_khulief2007(out_dir: str, config: DrillStringConfig | None = None,
     relative = s["bit_angle_rad"] - omega * t
     relative = relative - relative[window].mean()
     plot_traces(None, {"bit": (relative[window], s["bit_speed_rad_s"][window])}, fig("fig16_phase_plane.png"),
-                "bit speed (rad/s)", "fig16: bit angle relative to the table (x, rad) against bit speed")
+                "bit speed (rad/s)", "fig16: phase plane of the bit", xlabel="bit angle relative to the table (rad)")
     red = res.summary()
     entry.update({
         "reduced_order": red,
