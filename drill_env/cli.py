@@ -308,16 +308,19 @@ def run_simulate(args, out=None) -> int:
     if args.settle_s is not None and args.settle_s >= args.duration_s:
         raise CliError(f"--settle-s ({args.settle_s:g}) must be less than --duration-s ({args.duration_s:g})")
     nodes = []
+    from .model import build_mesh
+
+    n_nodes = build_mesh(config).n_nodes
     for n in args.record_node:
-        if n < 1:
-            raise CliError(f"--record-node must be >= 1 (nodes are 1-based from the surface), got {n}")
+        if not 1 <= n <= n_nodes:
+            raise CliError(f"--record-node must be in [1, {n_nodes}] (1-based from the surface), got {n}")
         nodes.append(n - 1)
     if args.out and not args.out.lower().endswith((".csv", ".npz")):
         raise CliError(f"--out must end in .csv or .npz, got {args.out!r}")
     result = simulate(config, options, duration_s=args.duration_s, record_nodes=nodes, settle_s=args.settle_s)
     summary = result.summary()
     if args.out:
-        result.save(args.out)
+        result.save(args.out, first_node_number=1)
     if args.plot:
         from .plotting import plot_simulation
 
@@ -350,7 +353,9 @@ def run_response(args, out=None) -> int:
 
     config = _simulation_config(args)
     options = _options(args, args.order)
-    n_nodes = sum(config.mesh.elements_per_segment) + 1
+    from .model import build_mesh
+
+    n_nodes = build_mesh(config).n_nodes
     for label, n in (("--node", args.node), ("--probe-node", args.probe_node)):
         if n > n_nodes:
             raise CliError(f"{label} must be in [1, {n_nodes}] (1-based from the surface), got {n}")

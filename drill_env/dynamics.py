@@ -72,9 +72,10 @@ class SimulationOptions:
         (plus every rigid and buckled mode).  >= 1.
     damping_ratio : float
         Modal damping ratio zeta of every mode, in [0, 1).  Default 0.005 (0.5 %: light
-        structural and mud damping).  The paper's 110 rpm case still self-excites into full
-        stick-slip (in about 20 s from steady rotation, against about 10 s undamped);
-        zeta = 0 reproduces the undamped paper, and a few per cent suppress stick-slip.
+        structural and mud damping).  The paper's 110 rpm case still self-excites: from
+        steady rotation the torsional oscillation grows at about 0.055 1/s and reaches full
+        stick-slip after about 60-80 s (about 50 s undamped).  zeta = 0 is the undamped
+        paper, and a few per cent suppress stick-slip.
     coupling : bool
         Include the torsional-lateral inertia coupling and the axial-bending nonlinearity.
     bit_rock : bool
@@ -259,8 +260,7 @@ class StringDynamics:
         load = np.zeros(self.model.n_dofs)
         if self.options.bit_rock:
             wob0 = float(wob_law(bit_angle_rad, self.static_wob_n, bit_cfg.formation_stiffness_n_m, bit_cfg.depth_of_cut_m))
-            tob0 = float(tob_law(wob0, self.frame_speed_rad_s, bit_cfg.friction_coefficient, bit_cfg.friction_radius_m,
-                                 bit_cfg.alpha1, bit_cfg.alpha2))
+            tob0 = self.initial_torque_n_m(bit_angle_rad)
             load += -tob0 * self.row_bit_phi - (wob0 - self.static_wob_n) * self.row_bit_u
             if self.top_drive:
                 load += tob0 * self.row_top_phi
@@ -270,16 +270,30 @@ class StringDynamics:
         q[stiff] = modal_load[stiff] / basis_eigenvalues[stiff]
         return q
 
+    def initial_torque_n_m(self, bit_angle_rad: float = 0.0) -> float:
+        """TOB (N m) of steady drilling at the reference speed and the static WOB (0 without bit-rock)."""
+        if not self.options.bit_rock:
+            return 0.0
+        b = self.config.bit
+        wob0 = float(wob_law(bit_angle_rad, self.static_wob_n, b.formation_stiffness_n_m, b.depth_of_cut_m))
+        return float(tob_law(wob0, self.frame_speed_rad_s, b.friction_coefficient, b.friction_radius_m, b.alpha1, b.alpha2))
+
+    def initial_integrator(self, bit_angle_rad: float = 0.0) -> float:
+        """PI integral (rad) at which a speed-controlled top drive delivers the steady drilling
+        torque with zero speed error (0 for a rotary table or ki = 0)."""
+        if not self.top_drive or self.speed_ki == 0.0:
+            return 0.0
+        return self.initial_torque_n_m(bit_angle_rad) / self.speed_ki
+
     def imperfection(self) -> np.ndarray:
-        """Free-DOF shape of the initial lateral imperfection (max |v| = offset)."""
+        """Free-DOF shape of the initial lateral imperfection (largest radial offset = offset)."""
         kinds = self.modes.kinds
         lateral = [i for i, k in enumerate(kinds) if k in ("buckled", "lateral")]
         out = np.zeros(self.model.n_dofs)
         if not lateral or self.options.initial_lateral_offset_m == 0.0:
             return out
         shape = self.modes.shapes[:, lateral[0]]
-        disp = np.concatenate([self.node_rows["v"] @ shape, self.node_rows["w"] @ shape])
-        peak = np.max(np.abs(disp))
+        peak = np.max(np.hypot(self.node_rows["v"] @ shape, self.node_rows["w"] @ shape))
         return out if peak == 0 else shape * (self.options.initial_lateral_offset_m / peak)
 
     # ----------------------------------------------------------- force laws

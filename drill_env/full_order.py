@@ -57,7 +57,7 @@ class FullOrderSimulator:
         e0 = d.modes.shapes @ d.static_state(d.modes.shapes, d.modes.eigenvalues_rad2_s2, bit_angle_rad)
         e0 = e0 + d.imperfection()
         wob = d.static_wob_n if wob_n is None else float(wob_n)
-        return np.concatenate([e0, np.zeros(self.n), [0.0, wob]])
+        return np.concatenate([e0, np.zeros(self.n), [d.initial_integrator(bit_angle_rad), wob]])
 
     def _rhs(self, t, y, bit_angle0, speed_set, wob_set, torque_cmd, control_mode):
         self.evaluations += 1

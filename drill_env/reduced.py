@@ -143,6 +143,8 @@ class ReducedOrderSimulator:
             self._tensors = tuple(x for t in (N, H, T) for x in kernels.pair_compressed(t))
         else:
             self._tensors = (np.zeros((0, 2), dtype=np.int64), np.zeros((m, 0))) * 3
+        self._no_record = np.zeros((0, 1, kernels.N_SIGNALS))
+        self._no_modal = np.zeros((0, 1, m))
         self._kernel_arrays()
 
     # --------------------------------------------------------------- state
@@ -159,7 +161,7 @@ class ReducedOrderSimulator:
         return ReducedState(
             x,
             np.full(batch, float(bit_angle_rad)),
-            np.zeros(batch),
+            np.full(batch, d.initial_integrator(bit_angle_rad)),
             np.full(batch, wob),
             np.zeros(batch),
         )
@@ -206,6 +208,10 @@ class ReducedOrderSimulator:
             *self._tensors, c(const, dtype=float), sc, fl,
         )
 
+    def scalar_parameters(self) -> np.ndarray:
+        """A copy of the kernel's scalar parameters (indices ``drill_env.kernels.S_*``)."""
+        return self._args[-2].copy()
+
     def _broadcast(self, value, batch: int, name: str) -> np.ndarray:
         arr = np.asarray(value, dtype=float)
         if arr.ndim == 0:
@@ -215,28 +221,40 @@ class ReducedOrderSimulator:
         return np.ascontiguousarray(arr)
 
     def run(self, state: ReducedState, n_steps: int, speed_set_rad_s, wob_set_n, torque_cmd_n_m=0.0,
-            control_mode: str = "speed", record_every: int = 0, record_modal: bool = False):
+            control_mode: str = "speed", record_every: int = 0, record_modal: bool = False, out=None,
+            scalars=None):
         """Advance every string by ``n_steps`` steps (state updated in place).
 
         With ``record_every`` > 0 the signals are recorded every ``record_every`` steps
         (the initial state included) and returned as (signals (n_rec, B, 10) in the order
         of :data:`~drill_env.dynamics.SIGNALS`, modal displacements (n_rec, B, m) or None);
-        recording stops early when a state stops being finite.
+        recording stops early when a state stops being finite.  ``out``: a preallocated
+        signal buffer (n_rec, B, 10) to record into (no allocation; the hot loop of an env).
+        ``scalars``: a replacement for the kernel's scalar parameters (see
+        :meth:`scalar_parameters`), e.g. a randomised friction coefficient.
         """
         batch = state.modal.shape[0]
         speed = self._broadcast(speed_set_rad_s, batch, "speed_set_rad_s")
         wob = self._broadcast(wob_set_n, batch, "wob_set_n")
         torque = self._broadcast(torque_cmd_n_m, batch, "torque_cmd_n_m")
         n_rec = n_steps // record_every + 1 if record_every > 0 else 0
-        rec = np.zeros((n_rec, batch, kernels.N_SIGNALS))
-        rec_modal = np.zeros((n_rec if record_modal else 0, batch, self.n_modes))
+        if out is not None:
+            if out.shape != (n_rec, batch, kernels.N_SIGNALS):
+                raise ValueError(f"out must have shape {(n_rec, batch, kernels.N_SIGNALS)}, got {out.shape}")
+            rec = out
+        elif n_rec == 0:
+            rec = self._no_record
+        else:
+            rec = np.zeros((n_rec, batch, kernels.N_SIGNALS))
+        rec_modal = np.zeros((n_rec, batch, self.n_modes)) if record_modal else self._no_modal
         for name in ("modal", "frame_angle_rad", "integrator", "applied_wob_n"):
             arr = getattr(state, name)
             if not (arr.flags.c_contiguous and arr.dtype == np.float64):
                 setattr(state, name, np.ascontiguousarray(arr, dtype=float))
+        args = self._args if scalars is None else self._args[:-2] + (scalars, self._args[-1])
         written = kernels.etd2_run(
             state.modal, state.frame_angle_rad, state.integrator, state.applied_wob_n, speed, wob, torque,
-            control_mode_code(control_mode), int(n_steps), int(record_every), rec, rec_modal, *self._args)
+            control_mode_code(control_mode), int(n_steps), int(record_every), rec, rec_modal, *args)
         state.time_s = state.time_s + n_steps * self.dt_s
         if record_every > 0:
             return rec[:written], (rec_modal[:written] if record_modal else None)

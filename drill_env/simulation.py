@@ -116,18 +116,19 @@ class SimulationResult:
         }
         return {k: (_json_number(v) if isinstance(v, float) else v) for k, v in out.items()}
 
-    def columns(self) -> dict:
-        """Flat name -> (T,) columns: time, signals, then node_<n>_<dof> displacements."""
+    def columns(self, first_node_number: int = 0) -> dict:
+        """Flat name -> (T,) columns: time, signals, then node_<n>_<dof> displacements, with
+        nodes numbered from ``first_node_number`` at the surface (the CLI uses 1)."""
         cols = {"t_s": self.t_s}
         cols.update(self.signals)
         for node, disp in self.node_displacements.items():
             for k, name in enumerate(DOF_NAMES):
-                cols[f"node_{node}_{name}"] = disp[:, k]
+                cols[f"node_{node + first_node_number}_{name}"] = disp[:, k]
         return cols
 
-    def save(self, path: str) -> None:
+    def save(self, path: str, first_node_number: int = 0) -> None:
         """Write the columns to ``.csv`` (header row) or ``.npz``."""
-        cols = self.columns()
+        cols = self.columns(first_node_number)
         if path.lower().endswith(".npz"):
             np.savez_compressed(path, **cols)
         elif path.lower().endswith(".csv"):
@@ -173,7 +174,8 @@ def simulate(
     record_nodes : iterable of int
         Nodes (0 = surface) whose six displacements to record.
     sample_dt_s : float
-        Recording interval (s); rounded to a multiple of the reduced step.
+        Recording interval (s); rounded to a multiple of the reduced step (``sim_dt_s``), in
+        both orders, so that their records share one time grid.
     settle_s : float, optional
         Start of the statistics window; default half the duration.
     initial_modal_state : array, optional
@@ -221,7 +223,8 @@ def simulate(
     else:
         sim = FullOrderSimulator(dyn)
         started = time.perf_counter()
-        t, y = sim.run(duration_s, sample_dt_s, speed, wob)
+        # sample on the reduced order's grid, so that both orders' records line up
+        t, y = sim.run(duration_s, _sample_every(options.sim_dt_s, sample_dt_s) * options.sim_dt_s, speed, wob)
         wall = time.perf_counter() - started
         out = sim.signals(t, y, 0.0, speed)
         e_full = dyn.model.expand(y[:, : sim.n])
@@ -346,7 +349,8 @@ def response(
         sim.set_constant_force(force)
         y0 = np.concatenate([e0, ed0, [0.0, dyn.static_wob_n]])
         started = time.perf_counter()
-        t, y = sim.run(duration_s, sample_dt_s, dyn.frame_speed_rad_s, dyn.static_wob_n, y0=y0)
+        t, y = sim.run(duration_s, _sample_every(opts.sim_dt_s, sample_dt_s) * opts.sim_dt_s,
+                       dyn.frame_speed_rad_s, dyn.static_wob_n, y0=y0)
         wall = time.perf_counter() - started
         e_hist = y[:, :n]
         n_modes = None
