@@ -58,3 +58,24 @@ __all__ = [
     "khulief2007",
     "real_modes",
 ]
+
+
+def _register_envs() -> None:
+    """Register the Gymnasium ids (skipped when Gymnasium is not importable: the physics
+    modules never need it)."""
+    try:
+        from gymnasium.envs.registration import register, registry
+    except ImportError:  # pragma: no cover - gymnasium is a core dependency
+        return
+    common = {"entry_point": "drill_env.envs:StickSlipEnv", "max_episode_steps": 600}
+    ids = {
+        "DrillEnv/StickSlip-v0": {},
+        "DrillEnv/StickSlipTorque-v0": {"control_mode": "torque"},
+        "DrillEnv/StickSlipSurface-v0": {"observe": "surface", "sensor_noise": 0.01},
+    }
+    for env_id, kwargs in ids.items():
+        if env_id not in registry:
+            register(id=env_id, kwargs=kwargs, **common)
+
+
+_register_envs()
