@@ -299,10 +299,13 @@ class TopDriveConfig:
         Speed limit (rad/s), > 0.
     speed_kp_n_m_s, speed_ki_n_m : float or None
         Gains of the drive's own speed controller, T = kp (w_set - w) + ki int (w_set - w) dt.
-        None (default): a *stiff* controller, kp = 20 zeta and ki = kp * 2 rad/s, with
+        None (default): a *stiff* controller, kp = 100 zeta and ki = kp * 2 rad/s, with
         zeta = J_pipe sqrt(G rho) the characteristic torsional impedance of the top
         segment (N m s; 431 N m s for the paper's drill pipe).  A stiff drive reflects
-        torsional waves like a fixed end, as a rotary table does.
+        torsional waves almost like a fixed end (reflection coefficient
+        (zeta - kp) / (zeta + kp) = -0.98), as a rotary table does, so the paper's case
+        stick-slips as on the table; at kp = 20 zeta the drive already absorbs enough of
+        each wave to hold the oscillation to SSI 0.25.
     """
 
     drive: str = "rotary-table"

@@ -182,7 +182,7 @@ class StringDynamics:
         # drive controller gains
         zeta = characteristic_impedance_n_m_s(cfg)
         td = cfg.top_drive
-        self.speed_kp = td.speed_kp_n_m_s if td.speed_kp_n_m_s is not None else 20.0 * zeta
+        self.speed_kp = td.speed_kp_n_m_s if td.speed_kp_n_m_s is not None else 100.0 * zeta
         self.speed_ki = td.speed_ki_n_m if td.speed_ki_n_m is not None else 2.0 * self.speed_kp
         # modal damping coefficients 2 zeta omega (omega = sqrt|lambda|; 0 for rigid modes)
         lam = self.modes.eigenvalues_rad2_s2
