@@ -8,6 +8,7 @@ import math
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -148,10 +149,20 @@ def test_module_entry_point_and_console_script():
         assert json.loads(done.stdout)["dofs"] == 142
 
 
-def test_physics_does_not_import_gymnasium():
-    code = "import sys, drill_env, drill_env.modal, drill_env.cli; print('gymnasium' in sys.modules)"
+def test_physics_works_without_gymnasium():
+    # the package registers its envs when Gymnasium is there; the physics must not need it
+    code = (
+        "import sys; sys.modules['gymnasium'] = None\n"
+        "import drill_env.modal, drill_env.cli, drill_env.simulation\n"
+        "from drill_env import khulief2007, DrillStringModel, real_modes\n"
+        "print(len(real_modes(DrillStringModel(khulief2007()), count=3)))"
+    )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert done.stdout.strip() == "False"
+    assert done.stdout.strip() == "3"
+    for module in ("config", "element", "model", "gravity", "modal", "dynamics", "reduced", "kernels",
+                   "full_order", "simulation", "bit_rock", "wall", "drive", "metrics"):
+        source = (Path(__file__).parents[1] / "drill_env" / f"{module}.py").read_text()
+        assert "gymnasium" not in source, module
 
 
 def test_package_layout_is_importable():

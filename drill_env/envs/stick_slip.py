@@ -252,6 +252,7 @@ class StickSlipEnv(gym.Env):
         n_obs = 12 if observe == "full" else (11 if telemetry_period_s is not None else 9)
         low, high = self._observation_bounds(n_obs)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self._obs_low, self._obs_high = low, high
 
         # nominal scales
         self._speed_nom = 110.0 * RPM
@@ -260,11 +261,11 @@ class StickSlipEnv(gym.Env):
         b = self.base_config.bit
         self._rop_nom = b.depth_of_cut_m * self._speed_nom / (2 * math.pi)
         n_hist = max(1, int(round(self.history_s / self.sim_dt_s)))
-        self._hist_bit = np.zeros(n_hist)
-        self._hist_surf_speed = np.zeros(n_hist)
-        self._hist_surf_torque = np.zeros(n_hist)
+        # ring buffer of the window: rows bit speed, surface speed, surface torque
+        self._hist = np.zeros((3, n_hist))
         self._hist_pos = 0
         self._hist_count = 0
+        self._stats = None
         self._record = np.zeros((self.n_substeps + 1, 1, N_SIGNALS))
         self._speed_set = np.zeros(1)
         self._wob_set = np.zeros(1)
@@ -411,7 +412,7 @@ class StickSlipEnv(gym.Env):
         last = samples[-1] if finite else self._last
         self._last = last
         # reward terms
-        mean_bit = self._window_mean(self._hist_bit)
+        mean_bit = float(self._stats[0][0])
         fluct = float(np.mean(np.abs(samples[:, _BIT_SPEED] - mean_bit))) / max(mean_bit, 1.0) if finite else 1.0
         terms = {
             "stick_slip": -self.weights["stick_slip"] * fluct,
@@ -439,19 +440,22 @@ class StickSlipEnv(gym.Env):
 
     # ---------------------------------------------------------------- helpers
     def _push_history(self, samples: np.ndarray) -> None:
-        n = self._hist_bit.size
-        for row in samples:
-            self._hist_bit[self._hist_pos] = row[_BIT_SPEED]
-            self._hist_surf_speed[self._hist_pos] = row[_SURF_SPEED]
-            self._hist_surf_torque[self._hist_pos] = row[_SURF_TORQUE]
-            self._hist_pos = (self._hist_pos + 1) % n
-            self._hist_count = min(self._hist_count + 1, n)
-
-    def _window(self, buf: np.ndarray) -> np.ndarray:
-        return buf if self._hist_count == buf.size else buf[: self._hist_count]
-
-    def _window_mean(self, buf: np.ndarray) -> float:
-        return float(self._window(buf).mean())
+        """Append samples (k, N_SIGNALS) to the window and refresh its statistics."""
+        n = self._hist.shape[1]
+        k = min(samples.shape[0], n)
+        idx = (self._hist_pos + np.arange(k)) % n
+        self._hist[0, idx] = samples[-k:, _BIT_SPEED]
+        self._hist[1, idx] = samples[-k:, _SURF_SPEED]
+        self._hist[2, idx] = samples[-k:, _SURF_TORQUE]
+        self._hist_pos = (self._hist_pos + k) % n
+        self._hist_count = min(self._hist_count + k, n)
+        window = self._hist if self._hist_count == n else self._hist[:, : self._hist_count]
+        mean = window.mean(axis=1)
+        std = np.sqrt(np.maximum((window * window).mean(axis=1) - mean * mean, 0.0))
+        high = window.max(axis=1)
+        low = window.min(axis=1)
+        stuck = float(np.count_nonzero(np.abs(window[0]) < STICK_THRESHOLD_RAD_S)) / window.shape[1]
+        self._stats = (mean, std, high, low, stuck)
 
     def _advance_telemetry(self, samples: np.ndarray) -> None:
         # a sample of bit speed is taken every period and delivered after the delay
@@ -478,43 +482,39 @@ class StickSlipEnv(gym.Env):
         hook0 = max(abs(self._sim.dynamics.model.gravity.hook_load_n), 1.0)
         setpoint = (self._speed_set[0] / self._speed_nom if self.control_mode == "speed"
                     else self._torque_cmd[0] / self._torque_nom)
-        surf_speed = self._window(self._hist_surf_speed)
-        surf_torque = self._window(self._hist_surf_torque)
+        mean, std = self._stats[0], self._stats[1]
         if self.observe == "full":
-            bit = self._window(self._hist_bit)
             values = (rec[_SURF_SPEED] / self._speed_nom, rec[_SURF_TORQUE] / self._torque_nom, rec[_HOOK] / hook0,
                       setpoint, self._wob_set[0] / self._wob_nom, rec[_BIT_SPEED] / self._speed_nom,
-                      rec[_TOB] / self._torque_nom, rec[_WOB] / self._wob_nom, bit.mean() / self._speed_nom,
-                      bit.std() / self._speed_nom, surf_torque.mean() / self._torque_nom,
-                      surf_torque.std() / self._torque_nom)
+                      rec[_TOB] / self._torque_nom, rec[_WOB] / self._wob_nom, mean[0] / self._speed_nom,
+                      std[0] / self._speed_nom, mean[2] / self._torque_nom, std[2] / self._torque_nom)
         else:
             values = [self._noisy(rec[_SURF_SPEED] / self._speed_nom, 1.0),
                       self._noisy(rec[_SURF_TORQUE] / self._torque_nom, 1.0),
                       self._noisy(rec[_HOOK] / hook0, 0.01), setpoint, self._wob_set[0] / self._wob_nom,
-                      surf_speed.mean() / self._speed_nom, surf_speed.std() / self._speed_nom,
-                      surf_torque.mean() / self._torque_nom, surf_torque.std() / self._torque_nom]
+                      mean[1] / self._speed_nom, std[1] / self._speed_nom,
+                      mean[2] / self._torque_nom, std[2] / self._torque_nom]
             if self.telemetry_period_s is not None:
                 values += [self._telemetry_value / self._speed_nom,
                            (self._time_s - self._telemetry_sent_at) / self.telemetry_period_s]
         o[:] = values
-        np.clip(o, self.observation_space.low, self.observation_space.high, out=o)
-        np.nan_to_num(o, copy=False, nan=0.0)
+        if not np.isfinite(o).all():
+            o[~np.isfinite(o)] = 0.0
+        np.clip(o, self._obs_low, self._obs_high, out=o)
         return o.copy()
 
     def _info(self, rec: np.ndarray, terms: dict) -> dict:
-        bit = self._window(self._hist_bit)
-        mean = float(bit.mean())
-        ssi = float((bit.max() - bit.min()) / (2.0 * mean)) if mean > 0 else float("inf")
-        torque = self._window(self._hist_surf_torque)
-        tmean = float(torque.mean())
+        mean, _, high, low, stuck = self._stats
+        bit_mean, tmean = float(mean[0]), float(mean[2])
+        ssi = float((high[0] - low[0]) / (2.0 * bit_mean)) if bit_mean > 0 else float("inf")
         info = {f"reward_{k}": float(v) for k, v in terms.items()}
         info.update({
             "stick_slip_severity": ssi,
-            "stick_fraction": float(np.mean(np.abs(bit) < STICK_THRESHOLD_RAD_S)),
+            "stick_fraction": stuck,
             "bit_speed_rad_s": float(rec[_BIT_SPEED]),
             "surface_speed_rad_s": float(rec[_SURF_SPEED]),
             "surface_torque_n_m": float(rec[_SURF_TORQUE]),
-            "surface_torque_fluctuation": float((torque.max() - torque.min()) / (2 * abs(tmean))) if tmean else float("inf"),
+            "surface_torque_fluctuation": float((high[2] - low[2]) / (2 * abs(tmean))) if tmean else float("inf"),
             "motor_torque_n_m": float(rec[_MOTOR]),
             "hook_load_n": float(rec[_HOOK]),
             "tob_n_m": float(rec[_TOB]),
