@@ -14,7 +14,7 @@ from gymnasium import spaces
 from ..config import BitRockConfig, DrillStringConfig, TopDriveConfig, khulief2007
 from ..dynamics import SimulationOptions, StringDynamics
 from ..kernels import N_SIGNALS, S_MU
-from ..metrics import STICK_THRESHOLD_RAD_S
+from ..metrics import STICK_THRESHOLD_RAD_S, mechanical_specific_energy
 from ..reduced import ReducedOrderSimulator
 
 RPM = 2.0 * math.pi / 60.0
@@ -99,7 +99,8 @@ class StickSlipEnv(gym.Env):
     (the first mean over the step's integrator steps; ROP_nominal the paper's 6.6 m/h).
     Each term is in ``info`` as ``reward_stick_slip``, ``reward_rop``, ``reward_torque``,
     ``reward_action``, next to ``stick_slip_severity`` (SSI over the window), the
-    stick fraction and the other drilling metrics.
+    stick fraction, the surface-torque fluctuation, ROP (m/h), the mechanical specific
+    energy of the step (``mse_pa``) and the signals and set points.
 
     ## Starting State
     By default (``initial_state="stick-slip"``) the string has drilled ``warmup_s`` = 120 s
@@ -260,6 +261,7 @@ class StickSlipEnv(gym.Env):
         self._wob_nom = 100e3
         b = self.base_config.bit
         self._rop_nom = b.depth_of_cut_m * self._speed_nom / (2 * math.pi)
+        self._bit_diameter_m = b.bit_diameter_m
         n_hist = max(1, int(round(self.history_s / self.sim_dt_s)))
         # ring buffer of the window: rows bit speed, surface speed, surface torque
         self._hist = np.zeros((3, n_hist))
@@ -429,6 +431,9 @@ class StickSlipEnv(gym.Env):
             self._advance_telemetry(samples)
         obs = self._observation(last)
         info = self._info(last, terms)
+        if finite:
+            info["mse_pa"] = mechanical_specific_energy(samples[:, _WOB], samples[:, _TOB], samples[:, _BIT_SPEED],
+                                                        samples[:, _ROP], self._bit_diameter_m)
         info["twist_off"] = bool(finite and np.max(np.abs(samples[:, _SURF_TORQUE])) > self.twist_off_torque_n_m)
         if not np.isfinite(reward):
             reward = -10.0
