@@ -1,5 +1,27 @@
-"""Baseline controllers (fixed speed, PI, impedance matching) and trained-policy wrappers.
+"""Baseline controllers (fixed speed, stiff PI, SoftSpeed, Z-Torque) and trained-policy wrappers.
 
-Filled by the controllers issue; every controller will implement SB3's predictor protocol
-``predict(observation, state=None, episode_start=None, deterministic=True)``.
+Every controller implements SB3's predictor protocol
+``predict(observation, state=None, episode_start=None, deterministic=True) -> (action, state)``,
+so ``stable_baselines3.common.evaluation.evaluate_policy`` and the benchmark score classical
+controllers and trained policies with the same code.
+
+| controller | env control_mode | observes | law |
+|---|---|---|---|
+| :class:`FixedSpeed` | speed | nothing | constant rpm and WOB set points (the drive's stiff PI holds them) |
+| :class:`StiffPI` | torque | surface speed | PI, kp = 100 zeta, ki = 2 kp (a conventional stiff drive) |
+| :class:`SoftSpeed` | torque | surface speed | PI, ki = omega_0^2 J_td, kp ~ zeta (Kyllingstad & Nessjoen 2009) |
+| :class:`ZTorque` | torque, speed | surface speed, torque | w_cmd = w_set - HP(T)/zeta on a stiff speed loop (Dwars 2015) |
+| :class:`SB3Policy` | the model's | the model's | a saved Stable-Baselines3 model (+ VecNormalize) |
+
+NumPy only at import time: Stable-Baselines3 (and torch) are imported by ``SB3Policy`` itself.
 """
+
+from .base import Controller, nominal_dynamics, unwrap_env
+from .controllers import FixedSpeed, SoftSpeed, StiffPI, ZTorque
+from .sb3 import SB3Policy
+
+CONTROLLERS = {"fixed-speed": FixedSpeed, "stiff-pi": StiffPI, "soft-speed": SoftSpeed, "z-torque": ZTorque}
+"""The classical baselines by name (each built as ``cls(env)``)."""
+
+__all__ = ["CONTROLLERS", "Controller", "FixedSpeed", "SB3Policy", "SoftSpeed", "StiffPI", "ZTorque",
+           "nominal_dynamics", "unwrap_env"]

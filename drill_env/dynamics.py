@@ -12,12 +12,15 @@ the static equilibrium of the gravity field with the mean WOB of the configurati
   over all modes (|lambda|^0.5 for buckled ones).  zeta = 0 reproduces the paper.
 * Me(e), h(e'): torsional-lateral inertia coupling; f_nl(e): axial-bending nonlinear force
   (see :mod:`drill_env.element`).  ``coupling=False`` drops the three.
-* Q holds: the torque on bit -TOB at the bit's phi; the WOB change -(WOB - W0) at the
-  bit's u (WOB from paper eq. 18 around the applied, lagged WOB set point); the change of
-  geometric stiffness when the applied WOB differs from the static one,
-  +(W - W0) K_W e with K_W the geometric stiffness of a unit compression; the top drive's
-  motor torque at the top phi (top drive only); wellbore-wall contact forces and friction
-  torques at every node.
+* WOB set point.  The driller sets the WOB W at the hook: slacking off by Delta W = W - W0
+  lowers the axial force of the whole string by Delta W, so the hook load reads
+  H0 - Delta W and the geometric stiffness changes by Delta W K_W (K_W the geometric
+  stiffness of a unit compression), a term of Q.  The applied W follows the set point
+  through the draw-works lag.
+* Q also holds: the torque on bit -TOB at the bit's phi; the WOB fluctuation of paper
+  eq. 18 about the applied W, -(WOB - W) = -k_f x0 (1 - sin phi_bit), at the bit's u; the
+  top drive's motor torque at the top phi (top drive only); wellbore-wall contact forces
+  and friction torques at every node.
 
 Surface drives: ``rotary-table`` holds the top at Omega (top phi constrained, the
 paper's case); ``top-drive`` frees the top phi, adds the rotor inertia there, and drives
@@ -251,17 +254,20 @@ class StringDynamics:
         return np.arange(count)
 
     # ------------------------------------------------------- initial state
-    def static_state(self, basis: np.ndarray, basis_eigenvalues: np.ndarray, bit_angle_rad: float = 0.0) -> np.ndarray:
+    def static_state(self, basis: np.ndarray, basis_eigenvalues: np.ndarray, bit_angle_rad: float = 0.0,
+                     speed_rad_s: float | None = None, wob_n: float | None = None) -> np.ndarray:
         """Modal displacements q (basis coordinates) of the steady drilling state at t = 0:
-        the static twist under the initial TOB (balanced by the motor for a top drive) and
-        the axial offset of the initial WOB, with an initial lateral imperfection."""
+        the static twist under the TOB of steady drilling at ``speed_rad_s`` and ``wob_n``
+        (balanced by the motor for a top drive) and the axial offset of the WOB fluctuation
+        at the initial bit angle.  (Callers add the lateral imperfection.)"""
         cfg = self.config
         bit_cfg = cfg.bit
         load = np.zeros(self.model.n_dofs)
         if self.options.bit_rock:
-            wob0 = float(wob_law(bit_angle_rad, self.static_wob_n, bit_cfg.formation_stiffness_n_m, bit_cfg.depth_of_cut_m))
-            tob0 = self.initial_torque_n_m(bit_angle_rad)
-            load += -tob0 * self.row_bit_phi - (wob0 - self.static_wob_n) * self.row_bit_u
+            wob = self.static_wob_n if wob_n is None else float(wob_n)
+            wob0 = float(wob_law(bit_angle_rad, wob, bit_cfg.formation_stiffness_n_m, bit_cfg.depth_of_cut_m))
+            tob0 = self.initial_torque_n_m(bit_angle_rad, speed_rad_s, wob)
+            load += -tob0 * self.row_bit_phi - (wob0 - wob) * self.row_bit_u
             if self.top_drive:
                 load += tob0 * self.row_top_phi
         modal_load = basis.T @ load
@@ -270,20 +276,25 @@ class StringDynamics:
         q[stiff] = modal_load[stiff] / basis_eigenvalues[stiff]
         return q
 
-    def initial_torque_n_m(self, bit_angle_rad: float = 0.0) -> float:
-        """TOB (N m) of steady drilling at the reference speed and the static WOB (0 without bit-rock)."""
+    def initial_torque_n_m(self, bit_angle_rad: float = 0.0, speed_rad_s: float | None = None,
+                           wob_n: float | None = None) -> float:
+        """TOB (N m) of steady drilling at ``speed_rad_s`` (default the reference speed) and WOB
+        ``wob_n`` (default the static one); 0 without bit-rock interaction."""
         if not self.options.bit_rock:
             return 0.0
         b = self.config.bit
-        wob0 = float(wob_law(bit_angle_rad, self.static_wob_n, b.formation_stiffness_n_m, b.depth_of_cut_m))
-        return float(tob_law(wob0, self.frame_speed_rad_s, b.friction_coefficient, b.friction_radius_m, b.alpha1, b.alpha2))
+        speed = self.frame_speed_rad_s if speed_rad_s is None else float(speed_rad_s)
+        wob = self.static_wob_n if wob_n is None else float(wob_n)
+        wob0 = float(wob_law(bit_angle_rad, wob, b.formation_stiffness_n_m, b.depth_of_cut_m))
+        return float(tob_law(wob0, speed, b.friction_coefficient, b.friction_radius_m, b.alpha1, b.alpha2))
 
-    def initial_integrator(self, bit_angle_rad: float = 0.0) -> float:
+    def initial_integrator(self, bit_angle_rad: float = 0.0, speed_rad_s: float | None = None,
+                           wob_n: float | None = None) -> float:
         """PI integral (rad) at which a speed-controlled top drive delivers the steady drilling
         torque with zero speed error (0 for a rotary table or ki = 0)."""
         if not self.top_drive or self.speed_ki == 0.0:
             return 0.0
-        return self.initial_torque_n_m(bit_angle_rad) / self.speed_ki
+        return self.initial_torque_n_m(bit_angle_rad, speed_rad_s, wob_n) / self.speed_ki
 
     def imperfection(self) -> np.ndarray:
         """Free-DOF shape of the initial lateral imperfection (largest radial offset = offset)."""

@@ -71,7 +71,7 @@ class FullOrderSimulator:
             bit_speed = omega + ed @ d.row_bit_phi
             bit_angle = bit_angle0 + omega * t + e @ d.row_bit_phi
             wob, tob, _ = d.bit_forces(bit_angle, bit_speed, applied)
-            q -= tob * d.row_bit_phi + (wob - d.static_wob_n) * d.row_bit_u
+            q -= tob * d.row_bit_phi + (wob - applied) * d.row_bit_u
         if self.has_lateral:
             q -= (applied - d.static_wob_n) * (d.stiffness_per_wob @ e)
         top_speed = omega + ed @ d.row_top_phi
@@ -136,7 +136,7 @@ class FullOrderSimulator:
             "surface_speed_rad_s": top_speed,
             "surface_torque_n_m": e @ d.row_surface_torque,
             "motor_torque_n_m": motor,
-            "hook_load_n": d.model.gravity.hook_load_n + e @ d.row_hook_load,
+            "hook_load_n": d.model.gravity.hook_load_n - (applied - d.static_wob_n) + e @ d.row_hook_load,
             "bit_angle_rad": bit_angle,
             "bit_speed_rad_s": bit_speed,
             "tob_n_m": tob,

@@ -89,7 +89,7 @@ def _forces(x, frame_angle, integ, wob_app, speed_set, torque_cmd, torque_mode,
     if fl[F_BIT_ROCK]:
         wob = wob_law(frame_angle + bphi, wob_app, sc[S_KF], sc[S_X0])
         tob = tob_law(wob, omega + bphid, sc[S_MU], sc[S_R], sc[S_A1], sc[S_A2])
-        dw = wob - sc[S_W0_STATIC]
+        dw = wob - wob_app  # the applied set point itself shifts the static field (kw term, hook load)
         for i in range(m):
             f[i] -= tob * c_bphi[i] + dw * c_bu[i]
     if fl[F_LATERAL]:
@@ -182,7 +182,7 @@ def _record(x, frame_angle, integ, wob_app, speed_set, torque_cmd, torque_mode, 
     out[0] = top_speed
     out[1] = torque
     out[2] = motor
-    out[3] = sc[S_HOOK0] + hook
+    out[3] = sc[S_HOOK0] - (wob_app - sc[S_W0_STATIC]) + hook
     out[4] = bit_angle
     out[5] = bit_speed
     out[6] = tob

@@ -148,20 +148,30 @@ class ReducedOrderSimulator:
         self._kernel_arrays()
 
     # --------------------------------------------------------------- state
-    def initial_state(self, batch: int = 1, bit_angle_rad: float = 0.0, wob_n: float | None = None) -> ReducedState:
-        """Steady drilling at the surface reference speed (see StringDynamics.static_state)."""
+    def initial_state(self, batch: int = 1, bit_angle_rad: float = 0.0, wob_n: float | None = None,
+                      speed_rad_s: float | None = None) -> ReducedState:
+        """Steady drilling (see StringDynamics.static_state) at WOB ``wob_n`` (applied from
+        the start; default the static W0) and, for a top drive, at ``speed_rad_s`` (default
+        the reference speed): the whole string then turns at that speed relative to the
+        reference frame, twisted for the matching TOB."""
         d = self.dynamics
-        q0 = d.static_state(self.basis, self.eigenvalues, bit_angle_rad)
+        if speed_rad_s is not None and not d.top_drive and speed_rad_s != d.frame_speed_rad_s:
+            raise ValueError("a rotary table turns at its configured speed: speed_rad_s applies to a top drive")
+        wob = d.static_wob_n if wob_n is None else float(wob_n)
+        q0 = d.static_state(self.basis, self.eigenvalues, bit_angle_rad, speed_rad_s, wob)
         imperfection = d.imperfection()
         if np.any(imperfection):
             q0 = q0 + self.basis.T @ (d.model.M @ imperfection)
         x = np.zeros((batch, 2 * self.n_modes))
         x[:, : self.n_modes] = q0
-        wob = d.static_wob_n if wob_n is None else float(wob_n)
+        if speed_rad_s is not None and speed_rad_s != d.frame_speed_rad_s:
+            spin = np.zeros(d.model.n_dofs)
+            spin[d.model.free_dof_names == "phi"] = float(speed_rad_s) - d.frame_speed_rad_s
+            x[:, self.n_modes:] = self.project(spin)
         return ReducedState(
             x,
             np.full(batch, float(bit_angle_rad)),
-            np.full(batch, d.initial_integrator(bit_angle_rad)),
+            np.full(batch, d.initial_integrator(bit_angle_rad, speed_rad_s, wob)),
             np.full(batch, wob),
             np.zeros(batch),
         )

@@ -695,3 +695,32 @@ def test_simulate_rejects_an_unknown_node_and_bad_settle():
 def test_simulation_options_reject_bad_values(kwargs, name):
     with pytest.raises(ValueError, match=name):
         SimulationOptions(**kwargs)
+
+
+def test_hook_load_drops_by_the_wob_set_at_the_hook():
+    # slacking off at the hook: the whole string's axial force, hence the hook load, falls by the
+    # change of WOB (static balance: hook load = weight - WOB); both orders
+    cfg = khulief2007(wall=WallConfig(enabled=False))
+    for order in ("reduced", "full"):
+        opts = SimulationOptions(order=order, coupling=False, rtol=1e-6)
+        base = simulate(cfg, opts, 20.0, wob_set_n=100e3, settle_s=15.0)
+        more = simulate(cfg, opts, 20.0, wob_set_n=130e3, settle_s=15.0)
+        drop = base.summary()["hook_load_mean_n"] - more.summary()["hook_load_mean_n"]
+        assert drop == pytest.approx(30e3, rel=0.05), order
+
+
+def test_top_drive_can_start_at_another_speed_than_the_frame():
+    cfg = _top_drive_config()
+    dyn = StringDynamics(cfg, SimulationOptions(coupling=False))
+    sim = ReducedOrderSimulator(dyn)
+    target = 150 * RPM
+    state = sim.initial_state(speed_rad_s=target)
+    sig = sim.signals(state, target)
+    assert sig["surface_speed_rad_s"][0] == pytest.approx(target, rel=1e-6)
+    assert sig["bit_speed_rad_s"][0] == pytest.approx(target, rel=1e-6)
+    # steady: after a second the top drive still turns at the set point (within 1 %)
+    sim.step(state, target, dyn.static_wob_n, n_steps=50)
+    assert sim.signals(state, target)["surface_speed_rad_s"][0] == pytest.approx(target, rel=0.01)
+    with pytest.raises(ValueError, match="rotary table"):
+        ReducedOrderSimulator(StringDynamics(khulief2007(), SimulationOptions(coupling=False))).initial_state(
+            speed_rad_s=target)

@@ -201,10 +201,23 @@ class StickSlipEnv(gym.Env):
         substeps = control_dt_s / sim_dt_s
         if abs(substeps - round(substeps)) > 1e-9 or round(substeps) < 1:
             raise ValueError(f"control_dt_s ({control_dt_s}) must be a positive multiple of sim_dt_s ({sim_dt_s})")
-        for name, (lo, hi), low_bound in (("rpm_range", rpm_range, 0.0), ("wob_range_n", wob_range_n, 0.0),
-                                          ("torque_range_n_m", torque_range_n_m, -math.inf)):
+        for name, pair, low_bound in (("rpm_range", rpm_range, 0.0), ("wob_range_n", wob_range_n, 0.0),
+                                      ("torque_range_n_m", torque_range_n_m, -math.inf)):
+            try:
+                lo, hi = (float(v) for v in pair)
+            except (TypeError, ValueError):
+                raise ValueError(f"{name} must be a pair (low, high) of numbers, got {pair!r}") from None
             if not (math.isfinite(lo) and math.isfinite(hi) and low_bound <= lo < hi):
-                raise ValueError(f"{name} must be (low, high) with {low_bound} <= low < high, got {(lo, hi)!r}")
+                raise ValueError(f"{name} must be (low, high) with {low_bound} <= low < high, got {pair!r}")
+        if isinstance(n_modes, bool) or not isinstance(n_modes, (int, np.integer)) or n_modes < 1:
+            raise ValueError(f"n_modes must be an integer >= 1, got {n_modes!r}")
+        if not (math.isfinite(damping_ratio) and 0.0 <= damping_ratio < 1.0):
+            raise ValueError(f"damping_ratio must be in [0, 1), got {damping_ratio!r}")
+        for name, value in (("initial_rpm", initial_rpm), ("initial_wob_n", initial_wob_n), ("warmup_s", warmup_s)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if sensor_noise > 0 and observe != "surface":
+            raise ValueError("sensor_noise applies to observe='surface' (the rig's sensors); got observe='full'")
         for name, w in (("reward_stick_slip", reward_stick_slip), ("reward_rop", reward_rop),
                         ("reward_torque", reward_torque), ("reward_action", reward_action),
                         ("sensor_noise", sensor_noise)):
@@ -301,7 +314,7 @@ class StickSlipEnv(gym.Env):
             lo, hi = self.rpm_range
             return (lo + frac[0] * (hi - lo)) * RPM, 0.0, wob
         lo, hi = self.torque_range_n_m
-        return self._speed_nom, lo + frac[0] * (hi - lo), wob
+        return float(self._speed_set[0]), lo + frac[0] * (hi - lo), wob
 
     def _action_for(self, rpm: float, wob_n: float, torque_n_m: float = 0.0) -> np.ndarray:
         lo, hi = self.rpm_range if self.control_mode == "speed" else self.torque_range_n_m
@@ -353,29 +366,33 @@ class StickSlipEnv(gym.Env):
         initial_state = options.get("initial_state", self.initial_state)
         if initial_state not in ("steady", "stick-slip"):
             raise ValueError(f"initial_state must be 'steady' or 'stick-slip', got {initial_state!r}")
+        if not 0.0 <= scenario["damping_ratio"] < 1.0:
+            raise ValueError(f"reset option damping_ratio must be in [0, 1), got {scenario['damping_ratio']!r}")
         self._scenario = scenario
+        # The model (and its cached simulator) depends on the string and the damping only: the
+        # WOB and the rpm are set points of the same model (the reference frame turns at the
+        # configured speed; the WOB shifts the static axial field through the hook).
         cfg = _scenario_config(self.base_config, scenario["pipe_length_m"])
-        cfg = cfg.with_changes(bit=replace(cfg.bit, mean_wob_n=scenario["wob_n"]),
-                               top_drive=replace(cfg.top_drive, speed_rad_s=scenario["rpm"] * RPM))
         opts = SimulationOptions(modes_per_kind=self.n_modes, damping_ratio=scenario["damping_ratio"],
                                  coupling=self.coupling, sim_dt_s=self.sim_dt_s)
         self._sim = _simulator(cfg, opts)
         self._scalars = self._sim.scalar_parameters()
         self._scalars[S_MU] = scenario["friction_coefficient"]
-        self._state = self._sim.initial_state()
-        self._speed_set[0] = scenario["rpm"] * RPM
+        speed0 = scenario["rpm"] * RPM
+        self._state = self._sim.initial_state(wob_n=scenario["wob_n"], speed_rad_s=speed0)
+        self._speed_set[0] = speed0
         self._wob_set[0] = scenario["wob_n"]
-        self._torque_cmd[0] = self._sim.dynamics.initial_torque_n_m()
+        # torque mode starts from the steady drilling torque at the initial rpm and WOB
+        self._torque_cmd[0] = self._sim.dynamics.initial_torque_n_m(0.0, speed0, scenario["wob_n"])
         mode = self.control_mode
         if initial_state == "stick-slip" and self.warmup_s > 0:
             steps = int(round(self.warmup_s / self.sim_dt_s))
             self._sim.run(self._state, steps, self._speed_set, self._wob_set, self._torque_cmd, "speed",
                           scalars=self._scalars)
-            if mode == "torque":
-                self._torque_cmd[0] = self._sim.signals(self._state, self._speed_set)["motor_torque_n_m"][0]
         self._prev_action = self._action_for(scenario["rpm"], scenario["wob_n"], self._torque_cmd[0])
         self._hist_count = 0
         self._hist_pos = 0
+        self._steps = 0
         self._time_s = 0.0
         self._telemetry_value = scenario["rpm"] * RPM
         self._telemetry_sent_at = 0.0
@@ -407,7 +424,8 @@ class StickSlipEnv(gym.Env):
         self._sim.run(self._state, self.n_substeps, self._speed_set, self._wob_set, self._torque_cmd,
                       self.control_mode, record_every=1, out=rec, scalars=self._scalars)
         samples = rec[1:, 0, :]
-        self._time_s += self.control_dt_s
+        self._steps += 1
+        self._time_s = self._steps * self.control_dt_s
         finite = bool(np.all(np.isfinite(samples)))
         if finite:
             self._push_history(samples)

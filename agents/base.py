@@ -1,0 +1,216 @@
+"""The interface every controller shares: Stable-Baselines3's predictor protocol.
+
+``predict(observation, state=None, episode_start=None, deterministic=True) -> (action, state)``
+is what ``stable_baselines3.common.evaluation.evaluate_policy`` (and the benchmark) call, so
+classical controllers and trained policies are scored by the same code.
+
+NumPy only: nothing here imports torch or Stable-Baselines3.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+
+RPM = 2.0 * math.pi / 60.0
+
+_REQUIRED = ("rpm_range", "wob_range_n", "torque_range_n_m", "control_mode", "observe", "control_dt_s",
+             "_speed_nom", "_torque_nom", "_wob_nom", "observation_space", "action_space")
+
+# observation indices shared by both layouts (see drill_env.envs.StickSlipEnv)
+OBS_SURFACE_SPEED = 0
+OBS_SURFACE_TORQUE = 1
+OBS_HOOK_LOAD = 2
+OBS_SET_POINT = 3  # speed set point (speed mode) / motor torque command (torque mode)
+OBS_WOB_SET_POINT = 4
+
+
+def unwrap_env(env):
+    """The :class:`drill_env.envs.StickSlipEnv` under Gymnasium wrappers or an SB3 ``DummyVecEnv``
+    (possibly wrapped, e.g. in ``VecNormalize``: its first sub-environment)."""
+    e = env
+    seen = 0
+    while hasattr(e, "venv") and seen < 32:  # SB3 VecEnvWrapper chain
+        e = e.venv
+        seen += 1
+    if hasattr(e, "envs") and len(getattr(e, "envs")) > 0:  # DummyVecEnv
+        e = e.envs[0]
+    u = getattr(e, "unwrapped", e)
+    missing = [name for name in _REQUIRED if not hasattr(u, name)]
+    if missing:
+        raise ValueError(f"controllers need a drill_env StickSlipEnv (got {type(u).__name__}, "
+                         f"missing {', '.join(missing)})")
+    return u
+
+
+@lru_cache(maxsize=16)
+def _dynamics(config, n_modes: int, damping_ratio: float, coupling: bool, sim_dt_s: float):
+    from drill_env.dynamics import SimulationOptions, StringDynamics
+
+    return StringDynamics(config, SimulationOptions(modes_per_kind=n_modes, damping_ratio=damping_ratio,
+                                                    coupling=coupling, sim_dt_s=sim_dt_s))
+
+
+def nominal_dynamics(u):
+    """The :class:`~drill_env.dynamics.StringDynamics` of an env's nominal string (its
+    ``base_config``, a top drive), for tuning: the same string, modes and drive gains the env
+    simulates for its default scenario (cached)."""
+    return _dynamics(u.base_config, int(u.n_modes), float(u.damping_ratio), bool(u.coupling), float(u.sim_dt_s))
+
+
+class Controller:
+    """Base class of the baseline controllers: SB3's predictor protocol over a drill_env env.
+
+    A controller is built for one env, ``Controller(env)`` (a Gymnasium env, wrapped or
+    not, or an SB3 ``DummyVecEnv`` of identical envs), and reads the env's scaling from
+    ``env.unwrapped``: ``rpm_range``, ``wob_range_n``, ``torque_range_n_m``,
+    ``control_mode``, ``observe``, ``control_dt_s`` and the nominal scales ``_speed_nom``,
+    ``_torque_nom``, ``_wob_nom`` of the observation.  It raises ``ValueError`` on an env
+    whose ``control_mode`` is not in ``supported_control_modes``.
+
+    ``predict`` takes one raw observation (n_obs,) or a batch (n_envs, n_obs) (not
+    VecNormalize-normalised: give the controllers the env's own observations) and returns
+    the action(s) of the same leading shape, float32 in [-1, 1].  A controller's memory
+    (integrators, filters) is one row per env:
+
+    * ``state``: None uses the controller's own memory of the previous call; an array (as
+      returned by the previous call) is used instead, so that one controller can serve
+      several callers;
+    * ``episode_start``: bool per env; where True the row is re-initialised from that
+      observation (bumpless: the integrators take over the motor torque the env reports)
+      before acting.  The first call, or a change of batch size, starts every row.
+    * the returned state is the updated memory (None for memoryless controllers).
+
+    ``deterministic`` is accepted for the protocol and ignored: every baseline is
+    deterministic.
+
+    Attributes
+    ----------
+    observes_downhole : bool
+        True when the controller uses downhole signals (bit speed, TOB, telemetry).
+    supported_control_modes : tuple of str
+        The env control modes ("speed", "torque") it can drive.
+    """
+
+    observes_downhole: bool = False
+    supported_control_modes: tuple = ("speed", "torque")
+    state_size: int = 0
+
+    def __init__(self, env):
+        u = unwrap_env(env)
+        if u.control_mode not in self.supported_control_modes:
+            spec = getattr(u, "spec", None)
+            name = f" {spec.id}" if spec is not None else ""
+            raise ValueError(
+                f"{type(self).__name__} supports control_mode in {self.supported_control_modes}; "
+                f"the env{name} has control_mode={u.control_mode!r}"
+                + (" (make it with control_mode='torque', e.g. DrillEnv/StickSlipTorque-v0)"
+                   if "torque" in self.supported_control_modes and "speed" not in self.supported_control_modes
+                   else ""))
+        self.env = u
+        self.control_mode = u.control_mode
+        self.observe = u.observe
+        self.control_dt_s = float(u.control_dt_s)
+        self.rpm_range = tuple(float(x) for x in u.rpm_range)
+        self.wob_range_n = tuple(float(x) for x in u.wob_range_n)
+        self.torque_range_n_m = tuple(float(x) for x in u.torque_range_n_m)
+        self.speed_nom = float(u._speed_nom)
+        self.torque_nom = float(u._torque_nom)
+        self.wob_nom = float(u._wob_nom)
+        self.n_obs = int(u.observation_space.shape[0])
+        self._memory = None
+
+    # ------------------------------------------------------------ protocol
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        obs = np.asarray(observation, dtype=np.float64)
+        if obs.ndim not in (1, 2) or obs.shape[-1] != self.n_obs:
+            raise ValueError(f"{type(self).__name__}.predict expects an observation of shape ({self.n_obs},) "
+                             f"or (n_envs, {self.n_obs}), got {obs.shape}")
+        single = obs.ndim == 1
+        batch = obs[None, :] if single else obs
+        n = batch.shape[0]
+        k = self.state_size
+        if state is not None and k > 0:
+            mem = np.array(state, dtype=np.float64).reshape(n, k)
+        elif self._memory is not None and self._memory.shape[0] == n:
+            mem = self._memory.copy()
+        else:
+            mem = None
+        if episode_start is None:
+            start = np.zeros(n, dtype=bool)
+        else:
+            start = np.broadcast_to(np.asarray(episode_start, dtype=bool).reshape(-1), (n,)).copy()
+        if mem is None:
+            mem = np.zeros((n, k))
+            start[:] = True
+        if start.any():
+            mem[start] = self._initial_memory(batch[start])
+        actions, mem = self._act(batch, mem)
+        self._memory = mem
+        out_state = None if k == 0 else (mem[0].copy() if single else mem.copy())
+        actions = np.asarray(actions, dtype=np.float32)
+        return (actions[0] if single else actions), out_state
+
+    def reset(self) -> None:
+        """Forget the memory: the next ``predict`` starts every row."""
+        self._memory = None
+
+    def __call__(self, observation):
+        return self.predict(observation)[0]
+
+    # ------------------------------------------------------------ to override
+    def _initial_memory(self, obs: np.ndarray) -> np.ndarray:
+        """Memory rows (n, state_size) for observations that start an episode."""
+        return np.zeros((obs.shape[0], self.state_size))
+
+    def _act(self, obs: np.ndarray, memory: np.ndarray):
+        """(actions (n, 2), next memory (n, state_size)) from observations (n, n_obs)."""
+        raise NotImplementedError
+
+    # ------------------------------------------------------------ helpers
+    @property
+    def dynamics(self):
+        """StringDynamics of the env's nominal string (:func:`nominal_dynamics`)."""
+        return nominal_dynamics(self.env)
+
+    def surface_speed(self, obs: np.ndarray) -> np.ndarray:
+        """Surface (top-drive) speed (rad/s) from observations (n, n_obs)."""
+        return obs[:, OBS_SURFACE_SPEED] * self.speed_nom
+
+    def surface_torque(self, obs: np.ndarray) -> np.ndarray:
+        """Surface (string) torque at the top (N m)."""
+        return obs[:, OBS_SURFACE_TORQUE] * self.torque_nom
+
+    def motor_torque_command(self, obs: np.ndarray) -> np.ndarray:
+        """The motor torque command the env applied last (N m; torque mode)."""
+        return obs[:, OBS_SET_POINT] * self.torque_nom
+
+    def to_action(self, first, wob_n) -> np.ndarray:
+        """Actions (n, 2) for physical set points: ``first`` is the speed set point (rad/s) in
+        speed mode or the motor torque (N m) in torque mode; ``wob_n`` the WOB set point (N).
+        The vectorised twin of ``env.unwrapped._action_for`` (clipped to [-1, 1])."""
+        first = np.asarray(first, dtype=np.float64)
+        wob = np.broadcast_to(np.asarray(wob_n, dtype=np.float64), first.shape)
+        if self.control_mode == "speed":
+            lo, hi = self.rpm_range
+            first = first / RPM
+        else:
+            lo, hi = self.torque_range_n_m
+        a0 = 2.0 * (first - lo) / (hi - lo) - 1.0
+        a1 = 2.0 * (wob - self.wob_range_n[0]) / (self.wob_range_n[1] - self.wob_range_n[0]) - 1.0
+        return np.clip(np.stack([a0, a1], axis=-1), -1.0, 1.0).astype(np.float32)
+
+    def clip_torque(self, torque) -> np.ndarray:
+        """A motor torque clipped to the env's ``torque_range_n_m``."""
+        return np.clip(torque, self.torque_range_n_m[0], self.torque_range_n_m[1])
+
+    def clip_speed(self, speed_rad_s) -> np.ndarray:
+        """A speed set point (rad/s) clipped to the env's ``rpm_range``."""
+        return np.clip(speed_rad_s, self.rpm_range[0] * RPM, self.rpm_range[1] * RPM)
+
+    def describe(self) -> dict:
+        """Name, what it observes and its parameters (for tables and logs)."""
+        return {"controller": type(self).__name__, "observes_downhole": self.observes_downhole,
+                "control_mode": self.control_mode}

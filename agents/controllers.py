@@ -1,0 +1,457 @@
+"""Classical stick-slip baselines: fixed speed, stiff PI, SoftSpeed-tuned PI, Z-Torque.
+
+All of them observe the surface only (top-drive speed, surface torque and the motor torque
+command the env reports): ``observes_downhole = False``.  The torque-mode ones run at the
+env's ``control_dt_s`` as discrete control laws (forward-Euler integrators, exactly sampled
+first-order filters; the env holds each action over its step) and need a loop well faster
+than the stick-slip period (3.7 s here): use ``gym.make(id, control_dt_s=0.02)``; they
+work, less well, at any step.
+
+Gains come from the env's own string model (:func:`agents.base.nominal_dynamics`):
+
+* zeta = J_p sqrt(G rho), the characteristic torsional impedance of the drill pipe
+  (:func:`drill_env.dynamics.characteristic_impedance_n_m_s`; 431 N m s for the default
+  string);
+* J_td, the top-drive rotor inertia (``config.top_drive.inertia_kg_m2``; 2900 kg m^2);
+* omega_0, the first torsional natural frequency with the top held still: the stick-slip
+  (pendulum) frequency of a stiffly driven string (:func:`agents.linear.fixed_top_frequencies_rad_s`;
+  1.705 rad/s = 0.271 Hz);
+* the drive's own stiff PI, kp = 100 zeta, ki = 2 kp (``StringDynamics.speed_kp``, ``speed_ki``).
+
+Every controller has ``linear_model()``: its control law as a linear state-space filter from
+y = [top speed - set point, surface torque] to the motor torque (the drive's own PI
+included in speed mode), which :mod:`agents.linear` closes around the modal model of the
+string to give the closed-loop damping of the first torsional mode.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .base import RPM, Controller
+
+DEFAULT_RPM = 110.0
+DEFAULT_WOB_N = 100e3
+
+
+def _check_set_points(rpm: float, wob_n: float) -> tuple[float, float]:
+    rpm, wob_n = float(rpm), float(wob_n)
+    if not (math.isfinite(rpm) and rpm > 0):
+        raise ValueError(f"rpm must be a finite number > 0, got {rpm!r}")
+    if not (math.isfinite(wob_n) and wob_n >= 0):
+        raise ValueError(f"wob_n must be a finite number >= 0, got {wob_n!r}")
+    return rpm, wob_n
+
+
+def _gain(name: str, value) -> float:
+    value = float(value)
+    if not (math.isfinite(value) and value >= 0):
+        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+    return value
+
+
+def _extract_discrete(core, state_size: int):
+    """(A, B, C, D) of a linear discrete law ``core(memory (1, k), y (1, 2)) -> (u (1,), memory')``
+    by evaluating it on unit vectors (the model is then the implementation, by construction)."""
+    k = state_size
+    A = np.zeros((k, k))
+    B = np.zeros((k, 2))
+    C = np.zeros((1, k))
+    D = np.zeros((1, 2))
+    for j in range(k):
+        m = np.zeros((1, k))
+        m[0, j] = 1.0
+        u, nxt = core(m, np.zeros((1, 2)))
+        A[:, j] = nxt[0]
+        C[0, j] = u[0]
+    for j in range(2):
+        y = np.zeros((1, 2))
+        y[0, j] = 1.0
+        u, nxt = core(np.zeros((1, k)), y)
+        B[:, j] = nxt[0]
+        D[0, j] = u[0]
+    return A, B, C, D
+
+
+class _SetPoints(Controller):
+    """Shared: speed and WOB set points, the model quantities for tuning."""
+
+    def __init__(self, env, rpm: float = DEFAULT_RPM, wob_n: float = DEFAULT_WOB_N):
+        super().__init__(env)
+        self.rpm, self.wob_n = _check_set_points(rpm, wob_n)
+        self.speed_set_rad_s = self.rpm * RPM
+        from drill_env.dynamics import characteristic_impedance_n_m_s
+
+        from .linear import fixed_top_frequencies_rad_s
+
+        d = self.dynamics
+        self.impedance_n_m_s = characteristic_impedance_n_m_s(d.config)
+        self.top_drive_inertia_kg_m2 = float(d.config.top_drive.inertia_kg_m2)
+        self.stick_slip_frequency_rad_s = float(fixed_top_frequencies_rad_s(d, 1)[0])
+        self.drive_kp = float(d.speed_kp)
+        self.drive_ki = float(d.speed_ki)
+
+    def describe(self) -> dict:
+        out = super().describe()
+        out.update({"rpm": self.rpm, "wob_n": self.wob_n})
+        return out
+
+    def linear_model(self, discrete: bool = False):
+        """(A, B, C, D), sample time: the control law as a linear filter from
+        y = [top speed - set point (rad/s), surface torque (N m)] to the motor torque (N m);
+        continuous (sample time None) or as implemented at ``control_dt_s``."""
+        raise NotImplementedError
+
+
+class FixedSpeed(_SetPoints):
+    """Fixed-speed drilling: constant top-drive speed and WOB set points (speed mode only).
+
+    The reference every result is compared with: the drive's own stiff speed controller
+    (kp = 100 zeta, ki = 2 kp by default, inside the simulator) holds the set point.
+
+    Observes: nothing (open loop on the set points).  Needs ``control_mode="speed"``; in
+    torque mode a constant set point is not a controller (use :class:`StiffPI`), so it
+    raises ``ValueError`` there.
+
+    Parameters
+    ----------
+    env : the env (or a wrapper / DummyVecEnv of it)
+    rpm : float
+        Top-drive speed set point (rpm), clipped to the env's ``rpm_range``.
+    wob_n : float
+        WOB set point (N), clipped to ``wob_range_n``.
+    """
+
+    supported_control_modes = ("speed",)
+    state_size = 0
+
+    def _act(self, obs, memory):
+        n = obs.shape[0]
+        return self.to_action(np.full(n, self.speed_set_rad_s), np.full(n, self.wob_n)), memory
+
+    def linear_model(self, discrete: bool = False):
+        """The drive's own PI (speed mode: the set point is constant)."""
+        return _pi_model(self.drive_kp, self.drive_ki, self.env.sim_dt_s if discrete else None)
+
+
+def _pi_model(kp: float, ki: float, dt: float | None):
+    if dt is None:
+        return (np.zeros((1, 1)), np.array([[-1.0, 0.0]]), np.array([[ki]]), np.array([[-kp, 0.0]])), None
+    return (np.eye(1), np.array([[-dt, 0.0]]), np.array([[ki]]), np.array([[-kp, 0.0]])), float(dt)
+
+
+class _TorquePI(_SetPoints):
+    """PI speed controller on the surface speed producing the motor torque (torque mode).
+
+    T_m = kp (w_set - w) + ki z,   z_{k+1} = z_k + dt (w_set - w_k)
+
+    with anti-windup (z frozen while the command saturates on ``torque_range_n_m`` in the
+    error's direction) and a bumpless start (z initialised so that the first command is the
+    motor torque the env reports).  w: observation 0 times the nominal speed.
+    """
+
+    supported_control_modes = ("torque",)
+    state_size = 1
+
+    def _set_gains(self, kp: float, ki: float) -> None:
+        self.kp = _gain("kp", kp)
+        self.ki = _gain("ki", ki)
+
+    def _initial_memory(self, obs):
+        w = self.surface_speed(obs)
+        torque = self.motor_torque_command(obs)
+        z = (torque - self.kp * (self.speed_set_rad_s - w)) / self.ki if self.ki > 0 else np.zeros_like(w)
+        return z[:, None]
+
+    def _act(self, obs, memory):
+        w = self.surface_speed(obs)
+        err = self.speed_set_rad_s - w
+        z = memory[:, 0]
+        raw = self.kp * err + self.ki * z
+        torque = self.clip_torque(raw)
+        frozen = (raw != torque) & (err * (raw - torque) > 0)
+        z_next = np.where(frozen, z, z + self.control_dt_s * err)
+        return self.to_action(torque, np.full(w.shape, self.wob_n)), z_next[:, None]
+
+    def linear_model(self, discrete: bool = False):
+        return _pi_model(self.kp, self.ki, self.control_dt_s if discrete else None)
+
+    def describe(self) -> dict:
+        out = super().describe()
+        out.update({"kp_n_m_s": self.kp, "ki_n_m": self.ki})
+        return out
+
+
+class StiffPI(_TorquePI):
+    """Stiff top-drive speed control: a torque-mode PI on the surface speed.
+
+    The speed control of a conventional top drive: T_m = kp (w_set - w) + ki int (w_set - w) dt,
+    with the drive's own default gains, of the order of 100 impedances:
+
+        kp = 100 zeta (43.1 kN m s),   ki = 2 rad/s * kp (86.2 kN m)
+
+    (``StringDynamics.speed_kp`` / ``speed_ki``, i.e. ``TopDriveConfig`` gains when set),
+    kp capped at J_td / control_dt_s so that the sampled loop stays well inside its
+    stability limit (2 J_td / dt) at coarse steps (no cap at 0.02 s).  A stiff drive
+    reflects the string's torsional waves almost like a fixed end (reflection coefficient
+    (zeta - kp) / (zeta + kp) = -0.98) and leaves stick-slip undamped: this is the
+    conventional case the soft controllers improve on.
+
+    Observes: surface speed (observation 0) and, at an episode start only, the motor
+    torque command (observation 3).  Torque mode only (``ValueError`` otherwise).
+
+    Parameters
+    ----------
+    env : the env
+    rpm, wob_n : speed set point (rpm) and WOB set point (N)
+    kp : float, optional
+        Proportional gain (N m s per rad/s); default as above.
+    ki : float, optional
+        Integral gain (N m per rad); default 2 rad/s times kp (the drive's ratio).
+    """
+
+    def __init__(self, env, rpm: float = DEFAULT_RPM, wob_n: float = DEFAULT_WOB_N,
+                 kp: float | None = None, ki: float | None = None):
+        super().__init__(env, rpm, wob_n)
+        if kp is None:
+            kp = min(self.drive_kp, self.top_drive_inertia_kg_m2 / self.control_dt_s)
+        ratio = self.drive_ki / self.drive_kp if self.drive_kp > 0 else 2.0
+        self._set_gains(kp, ratio * float(kp) if ki is None else ki)
+
+
+class SoftSpeed(_TorquePI):
+    """SoftSpeed-tuned PI (Kyllingstad & Nessjoen 2009): the top drive as a damper at the
+    stick-slip frequency.
+
+    The PI speed controller T_m = kp (w_set - w) + ki int (w_set - w) dt with the rotor
+    J_td dw/dt = T_m - T_string gives the drive a mechanical impedance, seen by the string,
+
+        Z(i omega) = -T_string / w = kp + i (omega J_td - ki / omega).
+
+    Kyllingstad & Nessjoen tune it so that at the stick-slip frequency omega_0 the
+    reactive part vanishes and the drive is a pure damper of the order of the pipe's
+    characteristic impedance, absorbing the torsional waves instead of reflecting them
+    (reflection coefficient (zeta - Z) / (zeta + Z), 0 for Z = zeta):
+
+        ki = omega_0^2 J_td                 (the drive's inertia tuned out at omega_0)
+        kp = p zeta,  zeta = J_p sqrt(G rho)   (a damper of the order of the impedance)
+
+    Sources: Kyllingstad, A., Nessjoen, P.J., "A new stick-slip prevention system",
+    SPE/IADC 119660, Amsterdam, 2009 (SoftSpeed: tuned PI, ki = omega_0^2 J, kp near zeta);
+    Dwars, S., "Recent advances in soft torque rotary systems", SPE/IADC 173037, London,
+    2015 (review of SoftTorque, SoftSpeed and Z-Torque as impedance matching).
+
+    Here omega_0 is the first torsional frequency of the string with the top held still
+    (1.705 rad/s, 0.271 Hz for the default string) and J_td the rotor inertia of the env's
+    top drive (2900 kg m^2): ki = 8.43 kN m.  The default p is chosen on the linearised
+    model: the value in [0.25, 32] that maximises the closed-loop damping ratio of the first
+    torsional mode (:func:`agents.linear.first_mode_damping`, the loop sampled at
+    ``control_dt_s``, the bit friction linearised at the set points).  On the default
+    string this gives p of about 8 (kp = 3.4 kN m s): the string is short and its collar
+    heavy, so the first mode is a lumped pendulum rather than a wave, and with a rotor 7
+    times heavier than the collar the textbook p = 1 leaves it slightly unstable (damping
+    ratio -0.010 against -0.038 for the stiff PI); pass ``kp=zeta`` for the textbook tuning.
+
+    Observes: surface speed (observation 0) and, at an episode start only, the motor
+    torque command (observation 3).  Torque mode only (``ValueError`` otherwise).
+
+    Parameters
+    ----------
+    env : the env
+    rpm, wob_n : speed set point (rpm) and WOB set point (N)
+    kp : float, optional
+        Proportional gain (N m s); default: p zeta with the model-optimal p (see above).
+    ki : float, optional
+        Integral gain (N m); default omega_0^2 J_td.
+    """
+
+    P_GRID = tuple(float(x) for x in np.geomspace(0.25, 32.0, 57))
+
+    def __init__(self, env, rpm: float = DEFAULT_RPM, wob_n: float = DEFAULT_WOB_N,
+                 kp: float | None = None, ki: float | None = None):
+        super().__init__(env, rpm, wob_n)
+        if ki is None:
+            ki = self.stick_slip_frequency_rad_s ** 2 * self.top_drive_inertia_kg_m2
+        ki = _gain("ki", ki)
+        if kp is None:
+            kp = self._best_kp(ki)
+        self._set_gains(kp, ki)
+
+    def _best_kp(self, ki: float) -> float:
+        from .linear import (bit_friction_slope_n_m_s, closed_loop_poles, first_mode_damping,
+                             fixed_top_frequencies_rad_s, torsional_model)
+
+        d = self.dynamics
+        model = torsional_model(d)
+        c = bit_friction_slope_n_m_s(d, self.speed_set_rad_s, self.wob_n)
+        w = fixed_top_frequencies_rad_s(d, 2)
+        upper = 0.5 * float(w[0] + w[1])
+        best, best_kp = -math.inf, self.impedance_n_m_s
+        for p in self.P_GRID:
+            kp = p * self.impedance_n_m_s
+            ss, dt = _pi_model(kp, ki, self.control_dt_s)
+            poles = closed_loop_poles(model, ss, c, dt_s=dt)
+            high = poles[np.abs(poles) > upper]
+            if high.size and np.max(high.real) > 1e-6:
+                continue  # destabilises a higher mode
+            zeta1, _ = first_mode_damping(poles, upper)
+            if math.isfinite(zeta1) and zeta1 > best:
+                best, best_kp = zeta1, kp
+        return best_kp
+
+
+class ZTorque(_SetPoints):
+    """Z-Torque-style impedance matching (Dwars 2015): the speed command corrected by the
+    high-passed string torque over the pipe impedance, on a stiff inner speed loop.
+
+        w_cmd = w_set - HP(T_string) / zeta          (outer: impedance matching)
+        T_m   = kp (w_cmd - w) + ki int (w_cmd - w) dt  (inner: stiff speed loop)
+
+    With the inner loop tracking, the top obeys w = -T_string / zeta for the torsional
+    waves, which is exactly the relation of an up-going wave in the pipe: the top becomes a
+    non-reflecting (matched) end and absorbs the waves coming up from the bit, whatever the
+    rotor inertia.  The first-order high-pass HP(s) = s / (s + omega_c) removes the mean
+    drilling torque, so that the mean speed stays at the set point.  T_string is the
+    measured surface torque (observation 1), the torque in the pipe just below the drive
+    (a real Z-Torque estimates it from the motor current minus the rotor inertia times its
+    acceleration); w the surface speed (observation 0).
+
+    Gains (from the env's model): zeta = J_p sqrt(G rho) (431 N m s), omega_c = omega_0 / 5
+    (0.34 rad/s, a time constant of 2.9 s, well below the stick-slip frequency omega_0 =
+    1.705 rad/s), an optional first-order low-pass at ``lowpass_rad_s`` on the torque
+    (default None: none), and the inner loop the drive's own stiff gains kp = 100 zeta,
+    ki = 2 kp, capped like :class:`StiffPI`.
+
+    Source: Dwars, S., "Recent advances in soft torque rotary systems", SPE/IADC 173037,
+    London, 2015 (Z-Torque: torque feedback through the pipe impedance, a non-reflecting
+    top); the impedance picture after Kyllingstad & Nessjoen, SPE/IADC 119660, 2009.
+
+    Modes: ``control_mode="torque"``: the controller closes the inner loop itself at
+    ``control_dt_s`` and commands the motor torque.  ``control_mode="speed"``: it commands
+    w_cmd as the speed set point and the drive's own speed controller (in the simulator,
+    at every integrator step) is the inner loop, as Z-Torque sits on a rig's drive.
+
+    Observes: surface speed and surface torque (observations 0, 1) and, at an episode start
+    in torque mode, the motor torque command (observation 3).
+
+    Parameters
+    ----------
+    env : the env
+    rpm, wob_n : speed set point (rpm) and WOB set point (N)
+    impedance : float, optional
+        The matched impedance (N m s); default zeta of the top pipe segment.
+    highpass_rad_s : float, optional
+        Corner of the high-pass on the torque (rad/s); default omega_0 / 5.
+    lowpass_rad_s : float, optional
+        Corner of an extra low-pass on the torque (rad/s); default None (no low-pass).
+    kp, ki : float, optional
+        Inner speed-loop gains (torque mode); default the drive's (see above).
+    """
+
+    supported_control_modes = ("torque", "speed")
+    state_size = 3  # high-pass state, low-pass state, inner integral
+
+    def __init__(self, env, rpm: float = DEFAULT_RPM, wob_n: float = DEFAULT_WOB_N,
+                 impedance: float | None = None, highpass_rad_s: float | None = None,
+                 lowpass_rad_s: float | None = None, kp: float | None = None, ki: float | None = None):
+        super().__init__(env, rpm, wob_n)
+        self.impedance = _gain("impedance", self.impedance_n_m_s if impedance is None else impedance)
+        if self.impedance <= 0:
+            raise ValueError("impedance must be > 0")
+        self.highpass_rad_s = _gain("highpass_rad_s", self.stick_slip_frequency_rad_s / 5.0
+                                    if highpass_rad_s is None else highpass_rad_s)
+        self.lowpass_rad_s = None if lowpass_rad_s is None else _gain("lowpass_rad_s", lowpass_rad_s)
+        if self.lowpass_rad_s is not None and self.lowpass_rad_s <= 0:
+            raise ValueError("lowpass_rad_s must be > 0 (or None)")
+        if self.control_mode == "speed":
+            if kp is not None or ki is not None:
+                raise ValueError("kp, ki are the inner loop of torque mode; in speed mode the drive's own "
+                                 "speed controller is the inner loop")
+            self.kp, self.ki = self.drive_kp, self.drive_ki
+        else:
+            if kp is None:
+                kp = min(self.drive_kp, self.top_drive_inertia_kg_m2 / self.control_dt_s)
+            ratio = self.drive_ki / self.drive_kp if self.drive_kp > 0 else 2.0
+            self.kp = _gain("kp", kp)
+            self.ki = _gain("ki", ratio * self.kp if ki is None else ki)
+
+    # the law, linear in (memory, w - w_set, T_string): returns (speed command deviation,
+    # raw torque, speed error, next memory without the anti-windup)
+    def _core(self, memory, w_dev, torque, dt):
+        xh, xl, z = memory[:, 0], memory[:, 1], memory[:, 2]
+        hp = torque - xh
+        if self.lowpass_rad_s is not None:
+            b = math.exp(-self.lowpass_rad_s * dt)
+            filt = b * xl + (1.0 - b) * hp
+            xl_next = filt
+        else:
+            filt = hp
+            xl_next = xl
+        cmd_dev = -filt / self.impedance
+        err = cmd_dev - w_dev
+        raw = self.kp * err + self.ki * z
+        a = math.exp(-self.highpass_rad_s * dt)
+        xh_next = a * xh + (1.0 - a) * torque
+        return cmd_dev, raw, err, np.stack([xh_next, xl_next, z + dt * err], axis=1)
+
+    def _initial_memory(self, obs):
+        w = self.surface_speed(obs)
+        torque = self.surface_torque(obs)
+        if self.control_mode == "torque" and self.ki > 0:
+            z = (self.motor_torque_command(obs) - self.kp * (self.speed_set_rad_s - w)) / self.ki
+        else:
+            z = np.zeros_like(w)
+        return np.stack([torque, np.zeros_like(w), z], axis=1)
+
+    def _act(self, obs, memory):
+        w = self.surface_speed(obs)
+        torque_s = self.surface_torque(obs)
+        n = w.shape[0]
+        cmd_dev, raw, err, nxt = self._core(memory, w - self.speed_set_rad_s, torque_s, self.control_dt_s)
+        if self.control_mode == "speed":
+            return self.to_action(self.clip_speed(self.speed_set_rad_s + cmd_dev), np.full(n, self.wob_n)), nxt
+        motor = self.clip_torque(raw)
+        frozen = (raw != motor) & (err * (raw - motor) > 0)
+        nxt[:, 2] = np.where(frozen, memory[:, 2], nxt[:, 2])
+        return self.to_action(motor, np.full(n, self.wob_n)), nxt
+
+    def linear_model(self, discrete: bool = False):
+        """The law to the motor torque (in speed mode with the drive's own PI as the inner
+        loop; its discrete form then samples that PI at ``control_dt_s`` too)."""
+        if discrete:
+            dt = self.control_dt_s
+
+            def core(m, y):
+                _, raw, _, nxt = self._core(m, y[:, 0], y[:, 1], dt)
+                return raw, nxt
+
+            return _extract_discrete(core, self.state_size), dt
+        wc, zt, kp, ki = self.highpass_rad_s, self.impedance, self.kp, self.ki
+        wl = self.lowpass_rad_s
+        # states [xh, xl, z]; hp = T - xh; filt = xl (low-pass) or hp; err = -filt/zt - w
+        A = np.zeros((3, 3))
+        B = np.zeros((3, 2))
+        A[0, 0] = -wc
+        B[0, 1] = wc
+        if wl is not None:
+            A[1, 0], A[1, 1], B[1, 1] = -wl, -wl, wl
+            f_x = np.array([0.0, 1.0, 0.0])  # filt = xl
+            f_y = np.array([0.0, 0.0])
+        else:
+            f_x = np.array([-1.0, 0.0, 0.0])  # filt = T - xh
+            f_y = np.array([0.0, 1.0])
+        e_x = -f_x / zt
+        e_y = -f_y / zt + np.array([-1.0, 0.0])
+        A[2] = e_x
+        B[2] = e_y
+        C = (kp * e_x + ki * np.array([0.0, 0.0, 1.0]))[None, :]
+        D = (kp * e_y)[None, :]
+        return (A, B, C, D), None
+
+    def describe(self) -> dict:
+        out = super().describe()
+        out.update({"impedance_n_m_s": self.impedance, "highpass_rad_s": self.highpass_rad_s,
+                    "lowpass_rad_s": self.lowpass_rad_s, "kp_n_m_s": self.kp, "ki_n_m": self.ki})
+        return out

@@ -1,0 +1,1 @@
+class SB3Policy: pass
