@@ -49,7 +49,6 @@ from .drive import (
     integrator_rate_law,
     motor_torque_law,
 )
-from .element import DOFS_PER_NODE
 from .modal import RealModes, real_modes
 from .model import DrillStringModel
 from .wall import wall_contact
@@ -247,12 +246,6 @@ class StringDynamics:
         psi = psi @ vec
         return np.hstack([phi, psi]), np.concatenate([lam, lam_p]), kinds + ["static"] * psi.shape[1]
 
-    def first_modes_indices(self, count: int) -> np.ndarray:
-        """The first ``count`` modes by eigenvalue (the paper's "first five modes")."""
-        if not 1 <= count <= len(self.modes):
-            raise ValueError(f"modes must be in [1, {len(self.modes)}], got {count}")
-        return np.arange(count)
-
     # ------------------------------------------------------- initial state
     def static_state(self, basis: np.ndarray, basis_eigenvalues: np.ndarray, bit_angle_rad: float = 0.0,
                      speed_rad_s: float | None = None, wob_n: float | None = None) -> np.ndarray:
@@ -367,5 +360,3 @@ SIGNALS = (
     "max_lateral_m",
 )
 """Signals every integrator records, SI units."""
-
-NODE_DOF_COUNT = DOFS_PER_NODE

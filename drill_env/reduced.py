@@ -29,7 +29,6 @@ products with no loop over DOFs.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np

@@ -11,7 +11,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ..config import BitRockConfig, DrillStringConfig, TopDriveConfig, khulief2007
+from ..config import DrillStringConfig, khulief2007
 from ..dynamics import SimulationOptions, StringDynamics
 from ..kernels import N_SIGNALS, S_MU
 from ..metrics import STICK_THRESHOLD_RAD_S, mechanical_specific_energy
