@@ -9,9 +9,13 @@ controllers and trained policies with the same code.
 |---|---|---|---|
 | :class:`FixedSpeed` | speed | nothing | constant rpm and WOB set points (the drive's stiff PI holds them) |
 | :class:`StiffPI` | torque | surface speed | PI, kp = 100 zeta, ki = 2 kp (a conventional stiff drive) |
-| :class:`SoftSpeed` | torque | surface speed | PI, ki = omega_0^2 J_td, kp ~ zeta (Kyllingstad & Nessjoen 2009) |
-| :class:`ZTorque` | torque, speed | surface speed, torque | w_cmd = w_set - HP(T)/zeta on a stiff speed loop (Dwars 2015) |
+| :class:`SoftSpeed` | torque | surface speed | PI, ki = omega_0^2 J_td, kp = p zeta, p from the model (Kyllingstad & Nessjoen 2009) |
+| :class:`ZTorque` | torque, speed | surface speed, torque | w_cmd = w_set - HP(T)/Z on a stiff speed loop, Z = p zeta from the model (Dwars 2015) |
 | :class:`SB3Policy` | the model's | the model's | a saved Stable-Baselines3 model (+ VecNormalize) |
+
+Gains come from the env's own string model (``agents.linear``: the modal torsional model,
+closed-loop poles and the first-mode damping ratio).  The torque-mode controllers need a
+loop faster than the default 0.1 s: ``gym.make("DrillEnv/StickSlipTorque-v0", control_dt_s=0.02)``.
 
 NumPy only at import time: Stable-Baselines3 (and torch) are imported by ``SB3Policy`` itself.
 """

@@ -60,6 +60,25 @@ def nominal_dynamics(u):
     return _dynamics(u.base_config, int(u.n_modes), float(u.damping_ratio), bool(u.coupling), float(u.sim_dt_s))
 
 
+@lru_cache(maxsize=16)
+def _simulator(config, n_modes: int, damping_ratio: float, coupling: bool, sim_dt_s: float):
+    from drill_env.reduced import ReducedOrderSimulator
+
+    return ReducedOrderSimulator(_dynamics(config, n_modes, damping_ratio, coupling, sim_dt_s))
+
+
+def nominal_simulator(u):
+    """The :class:`~drill_env.reduced.ReducedOrderSimulator` of an env's nominal string (the
+    reduced basis the env integrates; cached)."""
+    return _simulator(u.base_config, int(u.n_modes), float(u.damping_ratio), bool(u.coupling), float(u.sim_dt_s))
+
+
+def env_key(u) -> tuple:
+    """A hashable key of what an env's tuning depends on (string, options, steps)."""
+    return (u.base_config, int(u.n_modes), float(u.damping_ratio), bool(u.coupling), float(u.sim_dt_s),
+            float(u.control_dt_s), u.control_mode)
+
+
 class Controller:
     """Base class of the baseline controllers: SB3's predictor protocol over a drill_env env.
 

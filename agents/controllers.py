@@ -27,6 +27,7 @@ string to give the closed-loop damping of the first torsional mode.
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
@@ -75,6 +76,43 @@ def _extract_discrete(core, state_size: int):
     return A, B, C, D
 
 
+_TUNING_CACHE: dict = {}
+
+
+class _Tuner:
+    """Scores linear control laws on the env's nominal string, sampled at the control step:
+    the FE torsional model and the env's reduced basis, the bit friction linearised at the
+    set points.  A law is feasible when no real pole is unstable and every oscillatory pole
+    above the first-mode band keeps at least half the structural damping ratio (the sampled
+    loop must not eat the higher modes' damping); its score is the smaller of the two
+    models' first-mode damping ratios (:func:`agents.linear.loop_quality`)."""
+
+    def __init__(self, ctrl: "_SetPoints", drive: bool):
+        from .linear import SampledPlant, bit_friction_slope_n_m_s, simulator_torsional_model, torsional_model
+        from .base import nominal_simulator
+
+        d = ctrl.dynamics
+        c = bit_friction_slope_n_m_s(d, ctrl.speed_set_rad_s, ctrl.wob_n)
+        gains = (ctrl.drive_kp, ctrl.drive_ki) if drive else None
+        self.plants = [SampledPlant(m, c, ctrl.control_dt_s, gains)
+                       for m in (torsional_model(d), simulator_torsional_model(nominal_simulator(ctrl.env)))]
+        self.upper = ctrl.band_rad_s
+        self.min_high = 0.5 * float(d.options.damping_ratio)
+
+    def score(self, ss) -> tuple[bool, float]:
+        from .linear import loop_quality
+
+        feasible, worst = True, math.inf
+        for plant in self.plants:
+            poles = plant.poles(ss)
+            zeta1, zeta_high, _ = loop_quality(poles, self.upper)
+            real = poles[np.abs(poles.imag) <= 1e-9]
+            if zeta_high < self.min_high or (real.size and np.max(real.real) > 1e-6):
+                feasible = False
+            worst = min(worst, zeta1 if math.isfinite(zeta1) else 1.0)
+        return feasible, worst
+
+
 class _SetPoints(Controller):
     """Shared: speed and WOB set points, the model quantities for tuning."""
 
@@ -89,9 +127,22 @@ class _SetPoints(Controller):
         d = self.dynamics
         self.impedance_n_m_s = characteristic_impedance_n_m_s(d.config)
         self.top_drive_inertia_kg_m2 = float(d.config.top_drive.inertia_kg_m2)
-        self.stick_slip_frequency_rad_s = float(fixed_top_frequencies_rad_s(d, 1)[0])
+        w = fixed_top_frequencies_rad_s(d, 2)
+        self.stick_slip_frequency_rad_s = float(w[0])
+        self.band_rad_s = 0.5 * float(w[0] + w[1])  # first-mode band: below the mean of the first two
         self.drive_kp = float(d.speed_kp)
         self.drive_ki = float(d.speed_ki)
+
+    @property
+    def linear_output(self) -> str:
+        """What ``linear_model`` outputs: "torque" (motor torque) or "speed" (the speed set
+        point of the drive's own PI, in speed mode)."""
+        return "speed" if self.control_mode == "speed" else "torque"
+
+    def _cache_key(self, *extra) -> tuple:
+        from .base import env_key
+
+        return (type(self).__name__, env_key(self.env), self.rpm, self.wob_n) + extra
 
     def describe(self) -> dict:
         out = super().describe()
@@ -99,9 +150,10 @@ class _SetPoints(Controller):
         return out
 
     def linear_model(self, discrete: bool = False):
-        """(A, B, C, D), sample time: the control law as a linear filter from
-        y = [top speed - set point (rad/s), surface torque (N m)] to the motor torque (N m);
-        continuous (sample time None) or as implemented at ``control_dt_s``."""
+        """((A, B, C, D), sample time): the control law as a linear filter from
+        y = [top speed - set point (rad/s), surface torque (N m)] to its output
+        (:attr:`linear_output`: the motor torque, N m, or the speed set point deviation,
+        rad/s); continuous (sample time None) or as implemented at ``control_dt_s``."""
         raise NotImplementedError
 
 
@@ -132,8 +184,9 @@ class FixedSpeed(_SetPoints):
         return self.to_action(np.full(n, self.speed_set_rad_s), np.full(n, self.wob_n)), memory
 
     def linear_model(self, discrete: bool = False):
-        """The drive's own PI (speed mode: the set point is constant)."""
-        return _pi_model(self.drive_kp, self.drive_ki, self.env.sim_dt_s if discrete else None)
+        """A constant speed set point (zero deviation): the loop is the drive's own PI."""
+        return (np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)), np.zeros((1, 2))), \
+            (self.control_dt_s if discrete else None)
 
 
 def _pi_model(kp: float, ki: float, dt: float | None):
@@ -150,6 +203,10 @@ class _TorquePI(_SetPoints):
     with anti-windup (z frozen while the command saturates on ``torque_range_n_m`` in the
     error's direction) and a bumpless start (z initialised so that the first command is the
     motor torque the env reports).  w: observation 0 times the nominal speed.
+
+    In developed stick-slip the torque peaks pass the env's default ``torque_range_n_m``
+    (0, 20 kN m; the drive itself allows 60 kN m): while clipped the integral is frozen and
+    the mean surface speed settles some 5 rpm above the set point (115 rpm at 110).
     """
 
     supported_control_modes = ("torque",)
@@ -246,13 +303,20 @@ class SoftSpeed(_TorquePI):
     Here omega_0 is the first torsional frequency of the string with the top held still
     (1.705 rad/s, 0.271 Hz for the default string) and J_td the rotor inertia of the env's
     top drive (2900 kg m^2): ki = 8.43 kN m.  The default p is chosen on the linearised
-    model: the value in [0.25, 32] that maximises the closed-loop damping ratio of the first
-    torsional mode (:func:`agents.linear.first_mode_damping`, the loop sampled at
-    ``control_dt_s``, the bit friction linearised at the set points).  On the default
-    string this gives p of about 8 (kp = 3.4 kN m s): the string is short and its collar
-    heavy, so the first mode is a lumped pendulum rather than a wave, and with a rotor 7
-    times heavier than the collar the textbook p = 1 leaves it slightly unstable (damping
-    ratio -0.010 against -0.038 for the stiff PI); pass ``kp=zeta`` for the textbook tuning.
+    model: the value of ``P_GRID`` (0.25 ... 32) that maximises the closed-loop damping ratio
+    of the first torsional mode, the loop sampled at ``control_dt_s``, on both the FE
+    torsional model and the env's reduced basis, the bit friction linearised at the set
+    points (the same search as :class:`ZTorque`'s).  On the default string this gives
+    p = 8.7 (kp = 3.76 kN m s) and a first-mode damping ratio of 0.13.  The string is short
+    and its collar heavy, so the first mode is a lumped pendulum rather than a wave, and
+    with a rotor 7 times heavier than the collar the textbook p = 1 leaves it slightly
+    unstable (damping ratio -0.010, against -0.038 for the stiff PI); pass ``kp=zeta``
+    for the textbook tuning.
+
+    SoftSpeed prevents stick-slip rather than curing it: from steady drilling it holds the
+    default scenario at SSI 0.03 where the stiff PI lets it grow to 0.3 in 40 s, but a
+    developed stick-slip cycle (the env's default start) is a nonlinear limit cycle it does
+    not leave (SSI 0.9 after 40 s; stiff PI 1.4, fixed speed 1.0).
 
     Observes: surface speed (observation 0) and, at an episode start only, the motor
     torque command (observation 3).  Torque mode only (``ValueError`` otherwise).
@@ -280,36 +344,30 @@ class SoftSpeed(_TorquePI):
         self._set_gains(kp, ki)
 
     def _best_kp(self, ki: float) -> float:
-        from .linear import (bit_friction_slope_n_m_s, closed_loop_poles, first_mode_damping,
-                             fixed_top_frequencies_rad_s, torsional_model)
-
-        d = self.dynamics
-        model = torsional_model(d)
-        c = bit_friction_slope_n_m_s(d, self.speed_set_rad_s, self.wob_n)
-        w = fixed_top_frequencies_rad_s(d, 2)
-        upper = 0.5 * float(w[0] + w[1])
-        best, best_kp = -math.inf, self.impedance_n_m_s
-        for p in self.P_GRID:
-            kp = p * self.impedance_n_m_s
-            ss, dt = _pi_model(kp, ki, self.control_dt_s)
-            poles = closed_loop_poles(model, ss, c, dt_s=dt)
-            high = poles[np.abs(poles) > upper]
-            if high.size and np.max(high.real) > 1e-6:
-                continue  # destabilises a higher mode
-            zeta1, _ = first_mode_damping(poles, upper)
-            if math.isfinite(zeta1) and zeta1 > best:
-                best, best_kp = zeta1, kp
-        return best_kp
+        key = self._cache_key(ki)
+        if key not in _TUNING_CACHE:
+            tuner = _Tuner(self, drive=False)
+            best, best_kp = -math.inf, self.impedance_n_m_s
+            for p in self.P_GRID:
+                kp = p * self.impedance_n_m_s
+                feasible, score = tuner.score(_pi_model(kp, ki, self.control_dt_s)[0])
+                if feasible and score > best:
+                    best, best_kp = score, kp
+            if best == -math.inf:
+                warnings.warn("SoftSpeed: no proportional gain keeps the sampled loop stable on the model; "
+                              "using kp = zeta", RuntimeWarning, stacklevel=3)
+            _TUNING_CACHE[key] = best_kp
+        return _TUNING_CACHE[key]
 
 
 class ZTorque(_SetPoints):
     """Z-Torque-style impedance matching (Dwars 2015): the speed command corrected by the
     high-passed string torque over the pipe impedance, on a stiff inner speed loop.
 
-        w_cmd = w_set - HP(T_string) / zeta          (outer: impedance matching)
+        w_cmd = w_set - HP(T_string) / Z                (outer: impedance matching, Z ~ zeta)
         T_m   = kp (w_cmd - w) + ki int (w_cmd - w) dt  (inner: stiff speed loop)
 
-    With the inner loop tracking, the top obeys w = -T_string / zeta for the torsional
+    With the inner loop tracking and Z = zeta, the top obeys w = -T_string / zeta for the torsional
     waves, which is exactly the relation of an up-going wave in the pipe: the top becomes a
     non-reflecting (matched) end and absorbs the waves coming up from the bit, whatever the
     rotor inertia.  The first-order high-pass HP(s) = s / (s + omega_c) removes the mean
@@ -318,11 +376,36 @@ class ZTorque(_SetPoints):
     (a real Z-Torque estimates it from the motor current minus the rotor inertia times its
     acceleration); w the surface speed (observation 0).
 
-    Gains (from the env's model): zeta = J_p sqrt(G rho) (431 N m s), omega_c = omega_0 / 5
-    (0.34 rad/s, a time constant of 2.9 s, well below the stick-slip frequency omega_0 =
-    1.705 rad/s), an optional first-order low-pass at ``lowpass_rad_s`` on the torque
-    (default None: none), and the inner loop the drive's own stiff gains kp = 100 zeta,
-    ki = 2 kp, capped like :class:`StiffPI`.
+    Continuous-time, with the textbook Z = zeta (431 N m s) and the drive's stiff inner
+    gains (kp = 100 zeta, ki = 2 kp), this damps the first torsional mode of the default
+    string to a damping ratio of 0.45 (stiff PI: -0.038).  Sampled at the env's step it
+    cannot be that stiff: the torque feedback has a gain kp / Z (100) onto the motor torque,
+    and at 50 Hz the half-step delay of the sampled loop destabilises the stiff torsional
+    content just below the top (the env's reduced basis: its static shape of the motor
+    torque, 50 rad/s, grows at 0.93 1/s; the FE model: its 62 rad/s mode at 0.02 1/s): in
+    the env the motor torque then chatters against its limits (std 8.5 kN about 5.8 kN)
+    and the mean speed drifts to 115 rpm.  So the defaults
+    are chosen on the model, keeping the law:
+
+    * omega_c = omega_0 / 5 (0.34 rad/s, a time constant of 2.9 s, well below the
+      stick-slip frequency omega_0 = 1.705 rad/s);
+    * Z = p zeta and (torque mode) kp = 2^(-k/2) kp_max, ki = 2 kp, with kp_max the drive's
+      100 zeta capped at J_td / control_dt_s as for :class:`StiffPI`: the pair (p in
+      ``Z_GRID`` = 1 ... 32, k = 0 ... 12) that maximises the closed-loop damping ratio of the
+      first torsional mode, sampled at ``control_dt_s``, on both the FE torsional model and
+      the env's reduced basis, among those that leave no real pole unstable and every
+      higher mode at least half its structural damping ratio.  Speed mode: the inner loop
+      is the drive's, only p is chosen.
+
+    At control_dt_s = 0.02 on the default string this gives Z = 4 zeta (1.72 kN m s) with
+    kp = 25 zeta (10.8 kN m s) in torque mode (first-mode damping ratio 0.35) and Z = 6 zeta
+    with the drive's loop in speed mode (0.14).  A matched impedance larger than zeta suits
+    this short string: its first mode is a lumped pendulum (collar on the pipe spring k),
+    best damped by a top damper of about k / omega_0 = 1.8 zeta.  Pass ``impedance`` and
+    ``kp`` to fix them (``impedance=zeta, kp=100 * zeta`` is the textbook law).
+
+    An optional first-order low-pass at ``lowpass_rad_s`` filters the torque (default None:
+    on this model every low-pass tried, 3 to 80 rad/s, made the sampled loop worse).
 
     Source: Dwars, S., "Recent advances in soft torque rotary systems", SPE/IADC 173037,
     London, 2015 (Z-Torque: torque feedback through the pipe impedance, a non-reflecting
@@ -341,13 +424,13 @@ class ZTorque(_SetPoints):
     env : the env
     rpm, wob_n : speed set point (rpm) and WOB set point (N)
     impedance : float, optional
-        The matched impedance (N m s); default zeta of the top pipe segment.
+        The matched impedance Z (N m s); default p zeta, chosen on the model (see above).
     highpass_rad_s : float, optional
         Corner of the high-pass on the torque (rad/s); default omega_0 / 5.
     lowpass_rad_s : float, optional
         Corner of an extra low-pass on the torque (rad/s); default None (no low-pass).
     kp, ki : float, optional
-        Inner speed-loop gains (torque mode); default the drive's (see above).
+        Inner speed-loop gains (torque mode only); default chosen on the model, ki = 2 kp.
     """
 
     supported_control_modes = ("torque", "speed")
@@ -357,25 +440,50 @@ class ZTorque(_SetPoints):
                  impedance: float | None = None, highpass_rad_s: float | None = None,
                  lowpass_rad_s: float | None = None, kp: float | None = None, ki: float | None = None):
         super().__init__(env, rpm, wob_n)
-        self.impedance = _gain("impedance", self.impedance_n_m_s if impedance is None else impedance)
-        if self.impedance <= 0:
-            raise ValueError("impedance must be > 0")
+        if impedance is not None and not float(impedance) > 0:
+            raise ValueError(f"impedance must be a finite number > 0, got {impedance!r}")
         self.highpass_rad_s = _gain("highpass_rad_s", self.stick_slip_frequency_rad_s / 5.0
                                     if highpass_rad_s is None else highpass_rad_s)
         self.lowpass_rad_s = None if lowpass_rad_s is None else _gain("lowpass_rad_s", lowpass_rad_s)
         if self.lowpass_rad_s is not None and self.lowpass_rad_s <= 0:
             raise ValueError("lowpass_rad_s must be > 0 (or None)")
+        ratio = self.drive_ki / self.drive_kp if self.drive_kp > 0 else 2.0
         if self.control_mode == "speed":
             if kp is not None or ki is not None:
                 raise ValueError("kp, ki are the inner loop of torque mode; in speed mode the drive's own "
                                  "speed controller is the inner loop")
-            self.kp, self.ki = self.drive_kp, self.drive_ki
+            kp_grid = (self.drive_kp,)
+            ki_of = lambda kp_: self.drive_ki  # noqa: E731
         else:
-            if kp is None:
-                kp = min(self.drive_kp, self.top_drive_inertia_kg_m2 / self.control_dt_s)
-            ratio = self.drive_ki / self.drive_kp if self.drive_kp > 0 else 2.0
-            self.kp = _gain("kp", kp)
-            self.ki = _gain("ki", ratio * self.kp if ki is None else ki)
+            kp_max = min(self.drive_kp, self.top_drive_inertia_kg_m2 / self.control_dt_s)
+            kp_grid = (_gain("kp", kp),) if kp is not None else tuple(kp_max * 2.0 ** (-k / 2.0) for k in range(13))
+            ki_of = (lambda kp_: _gain("ki", ki)) if ki is not None else (lambda kp_: ratio * kp_)  # noqa: E731
+        z_grid = ((_gain("impedance", impedance),) if impedance is not None
+                  else tuple(self.impedance_n_m_s * f for f in self.Z_GRID))
+        if len(kp_grid) * len(z_grid) == 1:
+            self.impedance, self.kp = z_grid[0], kp_grid[0]
+        else:
+            key = self._cache_key(kp_grid, z_grid, ki, self.highpass_rad_s, self.lowpass_rad_s)
+            if key not in _TUNING_CACHE:
+                _TUNING_CACHE[key] = self._tune(kp_grid, z_grid, ki_of)
+            self.impedance, self.kp = _TUNING_CACHE[key]
+        self.ki = ki_of(self.kp)
+
+    Z_GRID = (1.0, 1.25, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0, 12.0, 16.0, 20.0, 25.0, 32.0)
+
+    def _tune(self, kp_grid, z_grid, ki_of):
+        tuner = _Tuner(self, drive=self.control_mode == "speed")
+        best, choice = -math.inf, (z_grid[-1], kp_grid[-1])  # fallback: the softest torque feedback
+        for z in z_grid:
+            for kp in kp_grid:
+                self.impedance, self.kp, self.ki = z, kp, ki_of(kp)
+                feasible, score = tuner.score(self.linear_model(discrete=True)[0])
+                if feasible and score > best:
+                    best, choice = score, (z, kp)
+        if best == -math.inf:
+            warnings.warn("ZTorque: no (impedance, kp) of the grids keeps the sampled loop stable on the model; "
+                          "using the softest torque feedback", RuntimeWarning, stacklevel=3)
+        return choice
 
     # the law, linear in (memory, w - w_set, T_string): returns (speed command deviation,
     # raw torque, speed error, next memory without the anti-windup)
@@ -418,34 +526,33 @@ class ZTorque(_SetPoints):
         return self.to_action(motor, np.full(n, self.wob_n)), nxt
 
     def linear_model(self, discrete: bool = False):
-        """The law to the motor torque (in speed mode with the drive's own PI as the inner
-        loop; its discrete form then samples that PI at ``control_dt_s`` too)."""
+        """The law to the motor torque (torque mode) or to the speed set point (speed mode)."""
+        speed = self.control_mode == "speed"
         if discrete:
             dt = self.control_dt_s
 
             def core(m, y):
-                _, raw, _, nxt = self._core(m, y[:, 0], y[:, 1], dt)
-                return raw, nxt
+                cmd, raw, _, nxt = self._core(m, y[:, 0], y[:, 1], dt)
+                return (cmd if speed else raw), nxt
 
             return _extract_discrete(core, self.state_size), dt
         wc, zt, kp, ki = self.highpass_rad_s, self.impedance, self.kp, self.ki
         wl = self.lowpass_rad_s
-        # states [xh, xl, z]; hp = T - xh; filt = xl (low-pass) or hp; err = -filt/zt - w
+        # states [xh, xl, z]; hp = T - xh; filt = xl (low-pass) or hp; cmd = -filt / zt; err = cmd - w
         A = np.zeros((3, 3))
         B = np.zeros((3, 2))
         A[0, 0] = -wc
         B[0, 1] = wc
         if wl is not None:
             A[1, 0], A[1, 1], B[1, 1] = -wl, -wl, wl
-            f_x = np.array([0.0, 1.0, 0.0])  # filt = xl
-            f_y = np.array([0.0, 0.0])
+            f_x, f_y = np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0])  # filt = xl
         else:
-            f_x = np.array([-1.0, 0.0, 0.0])  # filt = T - xh
-            f_y = np.array([0.0, 1.0])
-        e_x = -f_x / zt
-        e_y = -f_y / zt + np.array([-1.0, 0.0])
-        A[2] = e_x
-        B[2] = e_y
+            f_x, f_y = np.array([-1.0, 0.0, 0.0]), np.array([0.0, 1.0])  # filt = T - xh
+        c_x, c_y = -f_x / zt, -f_y / zt
+        e_x, e_y = c_x, c_y + np.array([-1.0, 0.0])
+        A[2], B[2] = e_x, e_y
+        if speed:
+            return (A, B, c_x[None, :], c_y[None, :]), None
         C = (kp * e_x + ki * np.array([0.0, 0.0, 1.0]))[None, :]
         D = (kp * e_y)[None, :]
         return (A, B, C, D), None

@@ -431,7 +431,7 @@ def test_out_of_range_actions_are_clipped(control_mode):
     if control_mode == "speed":
         assert info["speed_set_point_rad_s"] == pytest.approx(200.0 * 2 * math.pi / 60, rel=1e-12)
     else:
-        assert info["torque_command_n_m"] == pytest.approx(20e3, rel=1e-12)
+        assert info["torque_command_n_m"] == pytest.approx(env_big.torque_range_n_m[1], rel=1e-12)
     assert info["wob_set_point_n"] == pytest.approx(50e3, rel=1e-12)
     _, _, _, _, info = r_big[2]
     if control_mode == "speed":

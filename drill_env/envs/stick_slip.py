@@ -132,7 +132,8 @@ class StickSlipEnv(gym.Env):
     | damping_ratio | 0.005 | modal damping ratio |
     | rpm_range | (40, 200) | speed set-point range (rpm) |
     | wob_range_n | (50e3, 150e3) | WOB set-point range (N) |
-    | torque_range_n_m | (0, 20e3) | motor torque command range (N m) |
+    | torque_range_n_m | (0, 35e3) | motor torque command range (N m); a stiff speed loop needs
+      more than 20 kN m in developed stick-slip |
     | reward_stick_slip, reward_rop, reward_torque, reward_action | 1, 0.5, 0.1, 0.05 | weights |
     | torque_soft_limit_n_m | 15e3 | surface torque above which the torque penalty starts |
     | twist_off_torque_n_m | 40e3 | surface torque that ends the episode |
@@ -169,7 +170,7 @@ class StickSlipEnv(gym.Env):
         damping_ratio: float = 0.005,
         rpm_range: tuple[float, float] = (40.0, 200.0),
         wob_range_n: tuple[float, float] = (50e3, 150e3),
-        torque_range_n_m: tuple[float, float] = (0.0, 20e3),
+        torque_range_n_m: tuple[float, float] = (0.0, 35e3),
         reward_stick_slip: float = 1.0,
         reward_rop: float = 0.5,
         reward_torque: float = 0.1,
@@ -291,6 +292,42 @@ class StickSlipEnv(gym.Env):
         self._sim = None
         self._state = None
         self._scenario = {}
+
+    # ---------------------------------------------------------------- public
+    @property
+    def speed_scale_rad_s(self) -> float:
+        """Nominal speed (rad/s) the speed observations are divided by (110 rpm)."""
+        return self._speed_nom
+
+    @property
+    def torque_scale_n_m(self) -> float:
+        """Nominal torque (N m) the torque observations are divided by."""
+        return self._torque_nom
+
+    @property
+    def wob_scale_n(self) -> float:
+        """Nominal WOB (N) the WOB observations are divided by."""
+        return self._wob_nom
+
+    @property
+    def simulator(self) -> ReducedOrderSimulator:
+        """The reduced-order simulator of the current scenario (after reset) or of the
+        default scenario (before the first reset)."""
+        if self._sim is not None:
+            return self._sim
+        opts = SimulationOptions(modes_per_kind=self.n_modes, damping_ratio=self.damping_ratio,
+                                 coupling=self.coupling, sim_dt_s=self.sim_dt_s)
+        return _simulator(self.base_config, opts)
+
+    @property
+    def dynamics(self) -> StringDynamics:
+        """The model, its modes and force laws (:class:`drill_env.dynamics.StringDynamics`)."""
+        return self.simulator.dynamics
+
+    def action_for(self, rpm: float, wob_n: float, torque_n_m: float = 0.0) -> np.ndarray:
+        """The action (clipped to [-1, 1]) that sets these set points: speed set point in rpm
+        (speed mode) or motor torque in N m (torque mode), and WOB in N."""
+        return self._action_for(rpm, wob_n, torque_n_m)
 
     # ---------------------------------------------------------------- spaces
     @staticmethod

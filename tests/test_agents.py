@@ -1,0 +1,339 @@
+"""Baseline controllers (agents/): protocol, episodes on every id, tuning, closed-loop damping,
+simulated stick-slip, and SB3Policy round trip."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import drill_env  # noqa: F401  (registers the ids)
+from agents import CONTROLLERS, FixedSpeed, SB3Policy, SoftSpeed, StiffPI, ZTorque
+from agents.base import RPM, unwrap_env
+from agents.linear import (
+    controller_first_mode_damping,
+    controller_poles,
+    fixed_top_frequencies_rad_s,
+    loop_quality,
+)
+
+DT = 0.02  # torque-mode controllers need a fast loop; one integrator step per action
+IDS = sorted(env_id for env_id in gym.registry if env_id.startswith("DrillEnv/"))
+CLASSES = (FixedSpeed, StiffPI, SoftSpeed, ZTorque)
+
+
+def _mode(env_id: str) -> str:
+    env = gym.make(env_id)
+    try:
+        return env.unwrapped.control_mode
+    finally:
+        env.close()
+
+
+def _make(env_id: str, steps: int = 300, **kwargs):
+    return gym.make(env_id, control_dt_s=DT, max_episode_steps=steps, **kwargs)
+
+
+@pytest.fixture(scope="module")
+def torque_env():
+    env = _make("DrillEnv/StickSlipTorque-v0")
+    yield env
+    env.close()
+
+
+@pytest.fixture(scope="module")
+def speed_env():
+    env = _make("DrillEnv/StickSlip-v0")
+    yield env
+    env.close()
+
+
+# ------------------------------------------------------------------ import and protocol
+def test_import_needs_no_torch():
+    code = "import sys, agents; print('torch' in sys.modules, 'stable_baselines3' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["False", "False"]
+
+
+def test_registry_has_the_three_ids():
+    assert {"DrillEnv/StickSlip-v0", "DrillEnv/StickSlipTorque-v0", "DrillEnv/StickSlipSurface-v0"} <= set(IDS)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("cls", CLASSES, ids=lambda c: c.__name__)
+def test_full_episode_on_every_supported_id(cls, env_id):
+    mode = _mode(env_id)
+    env = _make(env_id, steps=300)
+    try:
+        if mode not in cls.supported_control_modes:
+            with pytest.raises(ValueError, match="control_mode"):
+                cls(env)
+            return
+        ctrl = cls(env)
+        assert ctrl.observes_downhole is False
+        obs, info = env.reset(seed=1)
+        steps, done = 0, False
+        while not done:
+            action, _ = ctrl.predict(obs)
+            assert action.shape == (2,) and action.dtype == np.float32
+            assert np.all(np.abs(action) <= 1.0)
+            obs, reward, terminated, truncated, info = env.step(action)
+            assert np.isfinite(reward)
+            steps += 1
+            done = terminated or truncated
+        assert steps == 300 and truncated and not terminated
+    finally:
+        env.close()
+
+
+def test_unsupported_modes_raise(speed_env, torque_env):
+    for cls in (StiffPI, SoftSpeed):
+        with pytest.raises(ValueError, match="control_mode"):
+            cls(speed_env)
+    with pytest.raises(ValueError, match="control_mode"):
+        FixedSpeed(torque_env)
+    with pytest.raises(ValueError, match="StickSlipEnv"):
+        StiffPI(gym.make("CartPole-v1"))
+    with pytest.raises(ValueError, match="speed mode"):
+        ZTorque(speed_env, kp=1e4)
+
+
+@pytest.mark.parametrize("cls", CLASSES, ids=lambda c: c.__name__)
+def test_evaluate_policy_accepts_controllers(cls):
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    env_id = "DrillEnv/StickSlip-v0" if "speed" in cls.supported_control_modes and cls is not ZTorque \
+        else "DrillEnv/StickSlipTorque-v0"
+    env = Monitor(_make(env_id, steps=40))
+    mean, std = evaluate_policy(cls(env), env, n_eval_episodes=2)
+    assert math.isfinite(mean) and math.isfinite(std)
+    # a vectorised env: a batch of observations, per-env episode starts and state rows
+    venv = DummyVecEnv([lambda: Monitor(_make(env_id, steps=30)) for _ in range(2)])
+    rewards, lengths = evaluate_policy(cls(venv), venv, n_eval_episodes=4, return_episode_rewards=True)
+    assert lengths == [30] * 4 and all(math.isfinite(r) for r in rewards)
+
+
+def test_predict_single_batch_state_and_episode_start(torque_env):
+    ctrl = ZTorque(torque_env)
+    obs, _ = torque_env.reset(seed=0)
+    a1, s1 = ctrl.predict(obs)
+    assert s1.shape == (ctrl.state_size,)
+    ctrl.reset()
+    batch = np.stack([obs, obs, obs])
+    ab, sb = ctrl.predict(batch, episode_start=np.ones(3, bool))
+    assert ab.shape == (3, 2) and sb.shape == (3, ctrl.state_size)
+    np.testing.assert_allclose(ab, np.broadcast_to(a1, (3, 2)))
+    # own memory versus an explicit state: the same next action
+    obs2 = torque_env.step(a1)[0]
+    ctrl_b = ZTorque(torque_env)
+    a2_explicit, _ = ctrl_b.predict(obs2, state=s1)
+    ctrl.reset()
+    ctrl.predict(obs)
+    a2_memory, _ = ctrl.predict(obs2)
+    np.testing.assert_allclose(a2_explicit, a2_memory)
+    # episode_start re-initialises only its rows
+    ctrl.reset()
+    ctrl.predict(np.stack([obs, obs]))
+    rows, _ = ctrl.predict(np.stack([obs2, obs2]), episode_start=np.array([True, False]))
+    fresh, _ = ZTorque(torque_env).predict(obs2)
+    np.testing.assert_allclose(rows[0], fresh)
+    np.testing.assert_allclose(rows[1], a2_memory)
+    with pytest.raises(ValueError, match="shape"):
+        ctrl.predict(np.zeros(5))
+
+
+def test_actions_match_env_scaling(speed_env, torque_env):
+    for env, first in ((speed_env, 123.0 * RPM), (torque_env, 7.5e3)):
+        ctrl = (FixedSpeed if env is speed_env else StiffPI)(env)
+        u = env.unwrapped
+        expected = u._action_for(first / RPM, 87e3, first) if u.control_mode == "speed" else \
+            u._action_for(0.0, 87e3, first)
+        np.testing.assert_allclose(ctrl.to_action(np.array([first]), 87e3)[0], expected, atol=1e-6)
+
+
+def test_controllers_unwrap_vec_envs(torque_env):
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    venv = VecNormalize(DummyVecEnv([lambda: _make("DrillEnv/StickSlipTorque-v0")]))
+    assert unwrap_env(venv).control_mode == "torque"
+    assert StiffPI(venv).kp == StiffPI(torque_env).kp
+
+
+def test_linear_model_is_the_implementation(torque_env, speed_env):
+    """Small deviations through predict follow the discrete state space of linear_model
+    (state = the controller's memory; y = [w - w_set, T_s] absolute in the torque, so the
+    output is the absolute motor torque, or the speed set point minus w_set)."""
+    rng = np.random.default_rng(0)
+    for env, cls in ((torque_env, StiffPI), (torque_env, SoftSpeed), (torque_env, ZTorque), (speed_env, ZTorque)):
+        ctrl = cls(env)
+        u = env.unwrapped
+        (A, B, C, D), dt = ctrl.linear_model(discrete=True)
+        assert dt == DT
+        obs = np.zeros(u.observation_space.shape[0], dtype=np.float32)
+        obs[0], obs[1], obs[3] = 1.0, 0.59, 0.59  # 110 rpm, 5.9 kN m
+        _, x = ctrl.predict(obs, episode_start=True)
+        for _ in range(20):
+            o = obs.copy()
+            o[0] += np.float32(0.002 * rng.standard_normal())
+            o[1] += np.float32(0.002 * rng.standard_normal())
+            y = np.array([float(o[0]) * u._speed_nom - ctrl.speed_set_rad_s, float(o[1]) * u._torque_nom])
+            expected = (C @ x + D @ y).item()
+            a, x_next = ctrl.predict(o)
+            if ctrl.linear_output == "torque":
+                lo, hi = u.torque_range_n_m
+                assert lo + (a[0] + 1.0) / 2.0 * (hi - lo) == pytest.approx(expected, abs=0.05)
+            else:
+                lo, hi = u.rpm_range
+                speed = (lo + (a[0] + 1.0) / 2.0 * (hi - lo)) * RPM
+                assert speed - ctrl.speed_set_rad_s == pytest.approx(expected, abs=2e-5)
+            np.testing.assert_allclose(x_next, A @ x + B @ y, rtol=1e-9, atol=1e-9)
+            x = x_next
+
+
+# ------------------------------------------------------------------ tuning and linear analysis
+def test_model_quantities(torque_env):
+    ctrl = SoftSpeed(torque_env)
+    d = ctrl.dynamics
+    w0 = fixed_top_frequencies_rad_s(d, 2)
+    assert w0[0] / (2 * math.pi) == pytest.approx(0.271, abs=0.002)  # README: lowest torsional mode, top held
+    assert ctrl.impedance_n_m_s == pytest.approx(431.1, abs=0.5)
+    assert ctrl.ki == pytest.approx(w0[0] ** 2 * 2900.0)
+    assert 0.25 * 431 <= ctrl.kp <= 32 * 431.1
+    stiff = StiffPI(torque_env)
+    assert stiff.kp == pytest.approx(100 * ctrl.impedance_n_m_s) and stiff.ki == pytest.approx(2 * stiff.kp)
+    coarse = StiffPI(gym.make("DrillEnv/StickSlipTorque-v0", control_dt_s=0.1))
+    assert coarse.kp == pytest.approx(2900.0 / 0.1)  # capped: J_td / dt
+
+
+@pytest.mark.parametrize("discrete", [False, True], ids=["continuous", "sampled"])
+@pytest.mark.parametrize("model", ["fe", "env"])
+def test_soft_controllers_damp_the_first_mode_better_than_stiff_pi(torque_env, speed_env, discrete, model):
+    zeta = {}
+    for name, ctrl in (("stiff", StiffPI(torque_env)), ("fixed", FixedSpeed(speed_env)),
+                       ("soft", SoftSpeed(torque_env)), ("ztorque", ZTorque(torque_env)),
+                       ("ztorque-speed", ZTorque(speed_env))):
+        zeta[name], _ = controller_first_mode_damping(ctrl, discrete=discrete, model=model)
+    # the stiff drive leaves the first mode self-excited by the bit (negative damping)
+    assert zeta["stiff"] < 0 and zeta["fixed"] < 0
+    assert zeta["stiff"] == pytest.approx(zeta["fixed"], abs=0.002)
+    for name in ("soft", "ztorque", "ztorque-speed"):
+        assert zeta[name] > 0.05 and zeta[name] > zeta["stiff"], (name, zeta)
+
+
+def test_stiff_growth_rate_matches_the_env_docs(torque_env):
+    _, pole = controller_first_mode_damping(StiffPI(torque_env), discrete=True, model="env")
+    assert 0.03 < pole.real < 0.1  # docs: the 110 rpm oscillation grows at about 0.055 1/s
+    assert pole.imag == pytest.approx(fixed_top_frequencies_rad_s(StiffPI(torque_env).dynamics, 1)[0], rel=0.02)
+
+
+def test_tuned_loops_are_stable_and_textbook_variants_are_reported(torque_env):
+    for ctrl in (SoftSpeed(torque_env), ZTorque(torque_env)):
+        for model in ("fe", "env"):
+            poles = controller_poles(ctrl, discrete=True, model=model)
+            z1, z_high, max_re = loop_quality(poles, ctrl.band_rad_s)
+            assert max_re <= 1e-6 and z_high > 0 and z1 > 0.1
+    zeta = ZTorque(torque_env).impedance_n_m_s
+    textbook_soft = SoftSpeed(torque_env, kp=zeta)
+    stiff, _ = controller_first_mode_damping(StiffPI(torque_env))
+    z_soft, _ = controller_first_mode_damping(textbook_soft)
+    assert stiff < z_soft < 0.0  # better than stiff, but not enough on this short string
+    textbook_z = ZTorque(torque_env, impedance=zeta, kp=100 * zeta)
+    z_cont, _ = controller_first_mode_damping(textbook_z)
+    assert z_cont > 0.4  # continuous-time Z-Torque matches the pipe ...
+    *_, max_re = loop_quality(controller_poles(textbook_z, discrete=True, model="env"), textbook_z.band_rad_s)
+    assert max_re > 0.5  # ... but sampled at 50 Hz its stiff torque feedback goes unstable
+
+
+# ------------------------------------------------------------------ simulation
+def _run(env_id, ctrl_factory, seconds, options=None, **env_kwargs):
+    steps = int(round(seconds / DT))
+    env = _make(env_id, steps=steps + 1, **env_kwargs)
+    ctrl = ctrl_factory(env)
+    obs, info = env.reset(seed=0, options=options)
+    rows = []
+    for _ in range(steps):
+        action, _ = ctrl.predict(obs)
+        obs, _, terminated, _, info = env.step(action)
+        assert not terminated
+        rows.append((info["surface_speed_rad_s"], info["stick_slip_severity"]))
+    env.close()
+    return np.array(rows)
+
+
+def test_stiff_pi_holds_its_set_point():
+    # stiff, stick-slip-free: 5 % modal damping; a set-point step from 110 to 130 rpm
+    rows = _run("DrillEnv/StickSlipTorque-v0", lambda e: StiffPI(e, rpm=130.0), 20.0,
+                options={"initial_state": "steady"}, damping_ratio=0.05)
+    mean = rows[-500:, 0].mean()  # last 10 s
+    assert mean == pytest.approx(130.0 * RPM, rel=0.02)
+    assert rows[-1, 1] < 0.1
+
+
+def test_soft_controllers_prevent_stick_slip_in_simulation():
+    """From steady drilling at the default scenario, 40 s: the stiff PI lets the torsional
+    oscillation grow (SSI 0.3), SoftSpeed and Z-Torque hold it at the formation's forcing."""
+    ssi = {}
+    for name, factory in (("stiff", StiffPI), ("soft", SoftSpeed), ("ztorque", ZTorque)):
+        rows = _run("DrillEnv/StickSlipTorque-v0", factory, 40.0, options={"initial_state": "steady"})
+        ssi[name] = rows[-1, 1]
+        assert rows[-1000:, 0].mean() == pytest.approx(110.0 * RPM, rel=0.02)
+    assert ssi["stiff"] > 0.2
+    assert ssi["soft"] < 0.25 * ssi["stiff"] and ssi["ztorque"] < 0.25 * ssi["stiff"], ssi
+
+
+def test_ztorque_cures_developed_stick_slip():
+    """From the env's default start (developed stick-slip after 120 s), 40 s."""
+    stiff = _run("DrillEnv/StickSlipTorque-v0", StiffPI, 40.0)
+    zt = _run("DrillEnv/StickSlipTorque-v0", ZTorque, 40.0)
+    zt_speed = _run("DrillEnv/StickSlip-v0", ZTorque, 40.0)
+    assert stiff[-1, 1] > 0.5
+    assert zt[-1, 1] < 0.2 and zt_speed[-1, 1] < 0.2
+    assert zt[-500:, 0].mean() == pytest.approx(110.0 * RPM, rel=0.02)
+
+
+# ------------------------------------------------------------------ SB3Policy
+def test_sb3_policy_round_trip(tmp_path):
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    venv = VecNormalize(DummyVecEnv([lambda: gym.make("DrillEnv/StickSlip-v0", max_episode_steps=50)]))
+    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=32, n_epochs=1, seed=0, device="cpu",
+                policy_kwargs={"net_arch": [16, 16]})
+    model.learn(256)
+    model.save(tmp_path / "model")
+    venv.save(str(tmp_path / "vecnormalize.pkl"))
+
+    raw_env = gym.make("DrillEnv/StickSlip-v0", max_episode_steps=20)
+    policy = SB3Policy(tmp_path / "model.zip", env=raw_env, vecnormalize_path=tmp_path / "vecnormalize.pkl")
+    assert policy.algo == "PPO" and policy.observes_downhole and policy.supported_control_modes == ("speed",)
+    obs, _ = raw_env.reset(seed=0)
+    action, state = policy.predict(obs)
+    assert action.shape == (2,) and state is None
+    expected, _ = model.predict(venv.normalize_obs(obs), deterministic=True)
+    np.testing.assert_allclose(action, expected, rtol=1e-6)
+    batch = np.stack([obs, obs * 0.9])
+    actions, _ = policy.predict(batch, episode_start=np.ones(2, bool))
+    assert actions.shape == (2, 2)
+    np.testing.assert_allclose(actions[0], action, rtol=1e-6)
+    # without the statistics the raw observation goes in unchanged
+    plain = SB3Policy(tmp_path / "model", algo="PPO")
+    np.testing.assert_allclose(plain.predict(obs)[0], model.predict(obs, deterministic=True)[0], rtol=1e-6)
+    mean, _ = evaluate_policy(policy, raw_env, n_eval_episodes=1, warn=False)
+    assert math.isfinite(mean)
+    with pytest.raises(ValueError, match="observation space"):
+        SB3Policy(tmp_path / "model.zip", env=gym.make("DrillEnv/StickSlipSurface-v0"))
+    with pytest.raises(FileNotFoundError):
+        SB3Policy(tmp_path / "missing.zip")
+    with pytest.raises(ValueError, match="unknown SB3 algorithm"):
+        SB3Policy(tmp_path / "model.zip", algo="NOPE")
+
+
+def test_controller_registry():
+    assert set(CONTROLLERS) == {"fixed-speed", "stiff-pi", "soft-speed", "z-torque"}
