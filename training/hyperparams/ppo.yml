@@ -1,0 +1,29 @@
+# PPO hyperparameters, keyed by env id (RL Baselines3 Zoo format).
+# Numbers are written so that PyYAML reads numbers (3.0e-4, not 3e-4).
+# `default` is used for ids not listed; an entry is used whole (no inheritance), the
+# YAML merge key `<<:` copies one entry into another.
+default: &default
+  n_timesteps: !!float 6.0e5
+  policy: MlpPolicy
+  n_envs: 8
+  normalize: true          # VecNormalize, observations and rewards
+  n_steps: 512             # rollout of 8 x 512 = 4096 steps (6.8 episodes of 600 steps)
+  batch_size: 256
+  n_epochs: 10
+  gamma: 0.99              # horizon ~100 steps = 10 s, several stick-slip periods
+  gae_lambda: 0.95
+  ent_coef: 0.0
+  clip_range: 0.2
+  learning_rate: 3.0e-4
+  max_grad_norm: 0.5
+  # std 0.6 at the start (exp(-0.5)): actions in [-1, 1], less clipping than SB3's 1.0
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)"
+
+# Default budget, measured on a 2-core CPU (torch on 1 thread, DummyVecEnv, progress bar,
+# evaluation every 25000 steps x 5 episodes): `python -m training.train --algo ppo --env
+# DrillEnv/StickSlip-v0` trained 602112 steps in 288 s (2090 steps/s; 1805 steps/s over a
+# 1.0e6-step run with other work on the machine), about 5 min in all.  The evaluation return
+# had levelled off by then (925 at 6.0e5 steps, 925 at 1.0e6; fixed speed at 110 rpm and
+# 100 kN scores -21).  1.0e6 steps (about 9.5 min) is the most that fits 12 min on 2 cores.
+DrillEnv/StickSlip-v0:
+  <<: *default

@@ -1,0 +1,23 @@
+# SAC hyperparameters, keyed by env id (RL Baselines3 Zoo format).
+# Numbers are written so that PyYAML reads numbers (3.0e-4, not 3e-4).
+# `default` is used for ids not listed; an entry is used whole (no inheritance), the
+# YAML merge key `<<:` copies one entry into another.
+default: &default
+  n_timesteps: !!float 1.0e5
+  policy: MlpPolicy
+  n_envs: 1
+  # observations normalised; rewards are already ~1 per step
+  normalize: "dict(norm_obs=True, norm_reward=False)"
+  learning_rate: 3.0e-4
+  buffer_size: 300000
+  learning_starts: 5000
+  batch_size: 256
+  tau: 0.005
+  gamma: 0.99
+  train_freq: 1
+  gradient_steps: 1
+  ent_coef: auto
+  policy_kwargs: "dict(net_arch=[64, 64])"
+
+DrillEnv/StickSlip-v0:
+  <<: *default

@@ -1,0 +1,26 @@
+# TD3 hyperparameters, keyed by env id (RL Baselines3 Zoo format).
+# Numbers are written so that PyYAML reads numbers (1.0e-3, not 1e-3).
+# `default` is used for ids not listed; an entry is used whole (no inheritance), the
+# YAML merge key `<<:` copies one entry into another.
+default: &default
+  n_timesteps: !!float 1.0e5
+  policy: MlpPolicy
+  n_envs: 1
+  normalize: "dict(norm_obs=True, norm_reward=False)"
+  learning_rate: 1.0e-3
+  buffer_size: 300000
+  learning_starts: 5000
+  batch_size: 256
+  tau: 0.005
+  gamma: 0.99
+  train_freq: 1
+  gradient_steps: 1
+  policy_delay: 2
+  target_policy_noise: 0.2
+  target_noise_clip: 0.5
+  noise_type: normal
+  noise_std: 0.1
+  policy_kwargs: "dict(net_arch=[64, 64])"
+
+DrillEnv/StickSlip-v0:
+  <<: *default
