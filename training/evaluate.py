@@ -126,7 +126,10 @@ def _model_entries(models) -> dict:
     entries = {}
     for path in models or ():
         folder = os.path.dirname(os.path.abspath(path))
-        vecnorm = os.path.join(folder, "vecnormalize.pkl")
+        # train.py saves the best model's statistics beside it as best_vecnormalize.pkl
+        best = os.path.join(folder, "best_vecnormalize.pkl")
+        is_best = os.path.basename(path).startswith("best_model")
+        vecnorm = best if is_best and os.path.exists(best) else os.path.join(folder, "vecnormalize.pkl")
         name = f"model:{os.path.basename(folder)}/{os.path.splitext(os.path.basename(path))[0]}"
         entries[name] = (path, vecnorm if os.path.exists(vecnorm) else None)
     return entries
@@ -140,7 +143,8 @@ def _model_env(path: str) -> tuple[str, dict]:
 
         with open(config) as fh:
             data = yaml.safe_load(fh) or {}
-        return data.get("env_id", "DrillEnv/StickSlip-v0"), dict(data.get("env_kwargs", {}) or {})
+        kwargs = (data.get("hyperparams") or {}).get("env_kwargs") or data.get("env_kwargs") or {}
+        return data.get("env_id", "DrillEnv/StickSlip-v0"), dict(kwargs) if isinstance(kwargs, dict) else {}
     return "DrillEnv/StickSlip-v0", {}
 
 
