@@ -73,3 +73,16 @@ def test_unknown_controller_is_a_clear_error(tmp_path, capsys):
     with pytest.raises(SystemExit) as info:
         main(["--controllers", "bang-bang", "--out", str(tmp_path)])
     assert info.value.code == 2
+
+
+def test_latest_run_picks_the_newest_model(tmp_path):
+    from training.evaluate import latest_run_model
+
+    for n in (1, 2, 10):
+        folder = tmp_path / f"DrillEnv_StickSlip-v0_{n}"
+        folder.mkdir()
+        (folder / "best_model.zip").write_bytes(b"x")
+    (tmp_path / "DrillEnv_StickSlip-v0_11").mkdir()  # a run without a model yet
+    assert latest_run_model(str(tmp_path / "DrillEnv_StickSlip-v0")).endswith("_10/best_model.zip")
+    with pytest.raises(ValueError, match="no trained model"):
+        latest_run_model(str(tmp_path / "other"))

@@ -148,6 +148,22 @@ def _model_env(path: str) -> tuple[str, dict]:
     return "DrillEnv/StickSlip-v0", {}
 
 
+def latest_run_model(prefix: str) -> str:
+    """best_model.zip (else the final model) of the highest-numbered run folder ``prefix_<n>``."""
+    parent, stem = os.path.split(os.path.abspath(prefix))
+    runs = []
+    if os.path.isdir(parent):
+        for entry in os.listdir(parent):
+            tail = entry[len(stem) + 1:]
+            if entry.startswith(stem + "_") and tail.isdigit():
+                runs.append((int(tail), os.path.join(parent, entry)))
+    for _, folder in sorted(runs, reverse=True):
+        for name in ("best_model.zip", f"{stem}.zip"):
+            if os.path.exists(os.path.join(folder, name)):
+                return os.path.join(folder, name)
+    raise ValueError(f"no trained model under {prefix}_<n>/ (train first: python -m training.train ...)")
+
+
 def benchmark(controllers=("fixed-speed", "stiff-pi", "soft-speed", "z-torque"), models=(), scenarios=SCENARIOS,
               duration_s: float = 60.0, out_dir: str = "benchmark", seed: int = 0, log=print,
               settle_s: float | None = None) -> dict:
@@ -256,12 +272,15 @@ def main(argv=None) -> int:
     parser.add_argument("--controllers", nargs="*", default=["fixed-speed", "stiff-pi", "soft-speed", "z-torque"],
                         choices=sorted(CONTROLLERS))
     parser.add_argument("--model", nargs="*", default=[], help="saved SB3 model zip(s) (vecnormalize.pkl beside)")
+    parser.add_argument("--latest-run", nargs="*", default=[], metavar="PREFIX",
+                        help="the best model of the newest run PREFIX_<n> (e.g. logs/ppo/DrillEnv_StickSlip-v0)")
     parser.add_argument("--duration-s", type=float, default=60.0)
     parser.add_argument("--out", default="benchmark")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     try:
-        summary = benchmark(args.controllers, args.model, duration_s=args.duration_s, out_dir=args.out, seed=args.seed)
+        models = list(args.model) + [latest_run_model(prefix) for prefix in args.latest_run]
+        summary = benchmark(args.controllers, models, duration_s=args.duration_s, out_dir=args.out, seed=args.seed)
     except (ValueError, OSError) as exc:
         parser.exit(2, f"evaluate: error: {exc}\n")
     with open(os.path.join(args.out, "summary.md")) as fh:
