@@ -86,3 +86,16 @@ def test_latest_run_picks_the_newest_model(tmp_path):
     assert latest_run_model(str(tmp_path / "DrillEnv_StickSlip-v0")).endswith("_10/best_model.zip")
     with pytest.raises(ValueError, match="no trained model"):
         latest_run_model(str(tmp_path / "other"))
+
+
+def test_shipped_policy_halves_stick_slip_and_keeps_rop(tmp_path):
+    # the policy in models/ (trained with the README's command) against fixed-speed drilling
+    from pathlib import Path
+
+    model = Path(__file__).parents[1] / "models" / "ppo_StickSlip-v0" / "best_model.zip"
+    summary = benchmark(("fixed-speed",), models=[str(model)], scenarios=(SCENARIOS[0], SCENARIOS[5]),
+                        duration_s=30.0, out_dir=str(tmp_path), log=lambda *_: None)
+    policy = next(v for k, v in summary.items() if k.startswith("model:"))
+    fixed = summary["fixed-speed"]
+    assert policy["stick_slip_severity"] < 0.5 * fixed["stick_slip_severity"]
+    assert policy["rop_mean_m_per_h"] >= fixed["rop_mean_m_per_h"]

@@ -25,5 +25,9 @@ default: &default
 # 1.0e6-step run with other work on the machine), about 5 min in all.  The evaluation return
 # had levelled off by then (925 at 6.0e5 steps, 925 at 1.0e6; fixed speed at 110 rpm and
 # 100 kN scores -21).  1.0e6 steps (about 9.5 min) is the most that fits 12 min on 2 cores.
+# Trained with scenario randomisation (friction, WOB, string length, damping, initial rpm):
+# without it the policy fitted the one nominal scenario and failed on the others of the
+# benchmark (SSI 1.1-1.4 on 6 of 7); with it, 602112 steps in 271 s, SSI 0.05-0.10 on all 7.
 DrillEnv/StickSlip-v0:
   <<: *default
+  env_kwargs: "dict(randomize=True)"

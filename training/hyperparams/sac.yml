@@ -19,5 +19,8 @@ default: &default
   ent_coef: auto
   policy_kwargs: "dict(net_arch=[64, 64])"
 
+# Measured on a 2-core CPU (torch on 1 thread, evaluation every 25000 steps x 5 episodes):
+# 164 steps/s, the 1.0e5-step default in 609 s (about 10 min); evaluation return 818-855
+# (PPO's default reaches 925).  net_arch [256, 256] ran at about 75 steps/s.
 DrillEnv/StickSlip-v0:
   <<: *default

@@ -22,5 +22,7 @@ default: &default
   noise_std: 0.1
   policy_kwargs: "dict(net_arch=[64, 64])"
 
+# Measured on a 2-core CPU (torch on 1 thread, no evaluation): about 260 steps/s once
+# learning starts, so the 1.0e5-step default takes about 6.5 min.
 DrillEnv/StickSlip-v0:
   <<: *default
