@@ -197,7 +197,7 @@ def test_ppo_smoke_run_writes_outputs(ppo_run):
     hp = config["hyperparams"]
     assert hp["n_timesteps"] == 256 and hp["n_envs"] == 2 and hp["n_steps"] == 64 and hp["batch_size"] == 64
     assert hp["policy_kwargs"] == {"net_arch": [16, 16]}  # the value as parsed
-    assert hp["normalize"] is True and hp["env_kwargs"] == {"max_episode_steps": 100}
+    assert hp["normalize"] is True and hp["env_kwargs"] == {"randomize": True, "max_episode_steps": 100}
     assert hp["gamma"] == 0.99  # from ppo.yml
     assert config["hyperparams_source"]["entry"] == ENV_ID
     assert config["command"].startswith("python -m training.train --algo ppo") and "n_steps=64" in config["command"]
