@@ -67,6 +67,19 @@ def pair_compressed(dense: np.ndarray, rel_tol: float = 1e-12):
             np.ascontiguousarray(np.array(columns).T.reshape(m, -1)))
 
 
+@njit(cache=True, inline="always")
+def _bit_and_top(x, m, c_bphi, c_tphi):
+    """(bit twist, bit twist rate, top twist rate) of a modal state x = (q, q')."""
+    bphi = 0.0
+    bphid = 0.0
+    tphid = 0.0
+    for i in range(m):
+        bphi += c_bphi[i] * x[i]
+        bphid += c_bphi[i] * x[m + i]
+        tphid += c_tphi[i] * x[m + i]
+    return bphi, bphid, tphid
+
+
 @njit(cache=True, fastmath=True)
 def _forces(x, frame_angle, integ, wob_app, speed_set, torque_cmd, torque_mode,
             lam, damp, c_bphi, c_bu, c_tphi, kw, pv, pw, pphi, clearance, radius,
@@ -79,13 +92,7 @@ def _forces(x, frame_angle, integ, wob_app, speed_set, torque_cmd, torque_mode,
     if fl[F_CONST_FORCE]:
         for i in range(m):
             f[i] = const_force[i]
-    bphi = 0.0
-    bphid = 0.0
-    tphid = 0.0
-    for i in range(m):
-        bphi += c_bphi[i] * x[i]
-        bphid += c_bphi[i] * x[m + i]
-        tphid += c_tphi[i] * x[m + i]
+    bphi, bphid, tphid = _bit_and_top(x, m, c_bphi, c_tphi)
     if fl[F_BIT_ROCK]:
         wob = wob_law(frame_angle + bphi, wob_app, sc[S_KF], sc[S_X0])
         tob = tob_law(wob, omega + bphid, sc[S_MU], sc[S_R], sc[S_A1], sc[S_A2])
@@ -144,15 +151,10 @@ def _record(x, frame_angle, integ, wob_app, speed_set, torque_cmd, torque_mode, 
             c_torque, c_hook, pv, pw, sc, fl, out):
     m = lam.shape[0]
     omega = sc[S_OMEGA]
-    bphi = 0.0
-    bphid = 0.0
-    tphid = 0.0
+    bphi, bphid, tphid = _bit_and_top(x, m, c_bphi, c_tphi)
     torque = 0.0
     hook = 0.0
     for i in range(m):
-        bphi += c_bphi[i] * x[i]
-        bphid += c_bphi[i] * x[m + i]
-        tphid += c_tphi[i] * x[m + i]
         torque += c_torque[i] * x[i]
         hook += c_hook[i] * x[i]
     bit_speed = omega + bphid
