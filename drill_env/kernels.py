@@ -1,14 +1,24 @@
 """The reduced-order hot loop, compiled by Numba: ETD2 steps of a batch of drill strings.
 
-One kernel, :func:`etd2_run`, advances every string of a batch by ``n_steps`` steps of
-the exponential integrator described in :mod:`drill_env.reduced`, and can record the
-signals on the way.  The force laws it applies are the package's own ufuncs and
-node law (:mod:`drill_env.bit_rock`, :mod:`drill_env.drive`, :mod:`drill_env.wall`):
-there is no second copy of the physics here, only the loops that a NumPy version would
-spend its time allocating temporaries for.
+One kernel, :func:`etd2_run` (and :func:`etd2_run_parallel`, the same tile loop spread
+over threads), advances chosen rows of a batch of strings by ``n_steps`` steps of the
+exponential integrator described in :mod:`drill_env.reduced`, and can record the signals
+on the way.  The force laws it applies are the package's own ufuncs and node law
+(:mod:`drill_env.bit_rock`, :mod:`drill_env.drive`, :mod:`drill_env.wall`): there is no
+second copy of the physics here, only the loops that a NumPy version would spend its time
+allocating temporaries for.
 
-Scalar parameters travel in one float64 array, switches in one int64 array (indices
-below), so the call signature stays fixed.
+Layout.  The strings are processed in tiles of up to :data:`TILE` rows.  Inside a tile
+the state is held transposed, (2m, tile), so that every linear-algebra loop runs over the
+strings innermost (contiguous, SIMD-vectorised), while the force laws run string by
+string.  The linear operators (propagators, readout rows, node rows) are stored as one
+compressed-row (CSR) pool and the coupling tensors as pair-compressed entry lists,
+both without the round-off entries of structurally zero blocks (see
+:class:`drill_env.reduced.KernelOperators`): a batch of one costs the same per string
+as a batch of a thousand, and a large batch costs a few array sweeps per step.
+
+Scalar parameters travel per row in one float64 array (B, N_SCALARS), switches in one
+int64 array (indices below), so the call signature stays fixed.
 """
 
 from __future__ import annotations
@@ -16,13 +26,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import literally, njit, prange
 
 from .bit_rock import rop_law, tob_law, wob_law
 from .drive import drawworks_step_law, integrator_rate_law, motor_torque_law
 from .wall import wall_node
 
-# indices into the scalar parameter array
+# indices into the scalar parameter array (one row per string)
 (S_OMEGA, S_W0_STATIC, S_KF, S_X0, S_MU, S_R, S_A1, S_A2, S_W0_ROP, S_KP, S_KI, S_TMAX, S_WMAX,
  S_WALL_K, S_WALL_MU, S_WALL_VREG, S_DW_TAU, S_DW_RATE, S_DT, S_HOOK0) = range(20)
 N_SCALARS = 20
@@ -30,27 +40,442 @@ N_SCALARS = 20
 F_BIT_ROCK, F_LATERAL, F_TOP_DRIVE, F_WALL, F_COUPLING, F_CONST_FORCE = range(6)
 N_FLAGS = 6
 N_SIGNALS = 10  # order of drill_env.dynamics.SIGNALS
+# matrices of the CSR pool (KernelOperators.matrix_row0 index)
+M_E, M_F1, M_F2DT, M_DAMP, M_KW, M_PV, M_PW, M_PPHI, M_READ = range(9)
+N_MATRICES = 9
+# rows of the readout matrix M_READ
+R_BIT_PHI, R_BIT_U, R_TOP_PHI, R_TORQUE, R_HOOK = range(5)
+# coupling tensors (KernelOperators.pair0 / entry0 index)
+T_N, T_H, T_T = range(3)
+WIDE = 64  # strings per tile in large batches (the tile loops run over the strings, SIMD)
+NARROW = 8  # strings per tile for the rest of a batch
+TILE = WIDE
+
+
+# ----------------------------------------------------------------- sparse helpers
+@njit(cache=True, fastmath=True, inline="always")
+def _csc_add(ptr, idx, val, c0, n_cols, X, x0, Y, y0, sign, w):
+    """Y[y0 + i, :w] += sign * sum_k A[i, k] X[x0 + k, :w] for the column-stored pool matrix A
+    starting at column c0 (columns outer: consecutive updates hit different rows)."""
+    for k in range(n_cols):
+        for e in range(ptr[c0 + k], ptr[c0 + k + 1]):
+            v = sign * val[e]
+            i = y0 + idx[e]
+            for b in range(w):
+                Y[i, b] += v * X[x0 + k, b]
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def _row_dot(ptr, idx, val, row, X, x0, out, w):
+    """out[:w] = sum_k A[row, k] X[x0 + k, :w] (one row of a row-stored pool matrix)."""
+    if w == 1:
+        acc = 0.0
+        for e in range(ptr[row], ptr[row + 1]):
+            acc += val[e] * X[x0 + idx[e], 0]
+        out[0] = acc
+        return
+    for b in range(w):
+        out[b] = 0.0
+    for e in range(ptr[row], ptr[row + 1]):
+        v = val[e]
+        c = x0 + idx[e]
+        for b in range(w):
+            out[b] += v * X[c, b]
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def _row_dot_one(ptr, idx, val, row, X, x0, b):
+    """sum_k A[row, k] X[x0 + k, b] for one string b."""
+    acc = 0.0
+    for e in range(ptr[row], ptr[row + 1]):
+        acc += val[e] * X[x0 + idx[e], b]
+    return acc
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def _row_scatter(ptr, idx, val, row, s, F, w):
+    """F[i, :w] += A[row, i] s[:w] (a row of a row-stored pool matrix used as a force column)."""
+    for e in range(ptr[row], ptr[row + 1]):
+        v = val[e]
+        i = idx[e]
+        for b in range(w):
+            F[i, b] += v * s[b]
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def _contract(pairs, ents, ew, t, A, a0, C, c0, F, outer, w):
+    """F[i, :w] -= sum_(j,k) T[i, j, k] A[a0 + j, :w] C[c0 + k, :w] for tensor t of the pool
+    (:func:`pack_tensors`)."""
+    pr0 = pairs[t, 0]
+    pr1 = pairs[t + 1, 0]
+    for p in range(pr0, pr1):
+        j = a0 + pairs[p, 1]
+        k = c0 + pairs[p, 2]
+        q = p - pr0
+        for b in range(w):
+            outer[q, b] = A[j, b] * C[k, b]
+    for e in range(ents[t, 0], ents[t + 1, 0]):
+        i = ents[e, 1]
+        q = ents[e, 2]
+        v = ew[e]
+        for b in range(w):
+            F[i, b] -= v * outer[q, b]
+
+
+# ----------------------------------------------------------------- one tile
+@njit(cache=True, fastmath=True)
+def _tile_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, lam, ptr, idx, val, row0,
+                 pairs, ents, ew, clearance, radius, const_force, fl, f, rhs, outer, s1, s2, s3, motor, top):
+    """Modal force n(X) of a tile of width w into f (m, w); motor torque and top speed into
+    motor, top.  ``stage`` 0: at the step's start, 1: at its end (frame angle + Omega dt)."""
+    m = lam.shape[0]
+    rd = row0[M_READ]
+    for i in range(m):
+        c = const_force[i] if fl[F_CONST_FORCE] else 0.0
+        for b in range(w):
+            f[i, b] = c
+    _row_dot(ptr, idx, val, rd + R_BIT_PHI, X, 0, s1, w)   # bit twist
+    _row_dot(ptr, idx, val, rd + R_BIT_PHI, X, m, s2, w)   # bit twist rate
+    _row_dot(ptr, idx, val, rd + R_TOP_PHI, X, m, s3, w)   # top twist rate
+    for b in range(w):
+        omega = sct[S_OMEGA, b]
+        tob = 0.0
+        dw = 0.0
+        if fl[F_BIT_ROCK]:
+            wob = wob_law(fr[b] + stage * omega * sct[S_DT, b] + s1[b], wa[b], sct[S_KF, b], sct[S_X0, b])
+            tob = tob_law(wob, omega + s2[b], sct[S_MU, b], sct[S_R, b], sct[S_A1, b], sct[S_A2, b])
+            dw = wob - wa[b]  # the applied set point itself shifts the static field (kw term, hook load)
+        top_speed = omega + s3[b]
+        mt = 0.0
+        if fl[F_TOP_DRIVE]:
+            mt = motor_torque_law(top_speed, ig[b], sp[b], tq[b], torque_mode,
+                                  sct[S_KP, b], sct[S_KI, b], sct[S_TMAX, b], sct[S_WMAX, b])
+        s1[b] = -tob
+        s2[b] = -dw
+        motor[b] = mt
+        top[b] = top_speed
+    # the readout rows are the generalised-force columns of the bit and drive loads
+    _row_scatter(ptr, idx, val, rd + R_BIT_PHI, s1, f, w)
+    _row_scatter(ptr, idx, val, rd + R_BIT_U, s2, f, w)
+    if fl[F_TOP_DRIVE]:
+        _row_scatter(ptr, idx, val, rd + R_TOP_PHI, motor, f, w)
+    if fl[F_LATERAL]:
+        any_dwob = False
+        for b in range(w):
+            s3[b] = wa[b] - sct[S_W0_STATIC, b]
+            if s3[b] != 0.0:
+                any_dwob = True
+        if any_dwob:  # geometric stiffness of the WOB change: f -= dWOB K_w q
+            for i in range(m):
+                for b in range(w):
+                    rhs[i, b] = 0.0
+            _csc_add(ptr, idx, val, row0[M_KW], m, X, 0, rhs, 0, 1.0, w)
+            for i in range(m):
+                for b in range(w):
+                    f[i, b] -= s3[b] * rhs[i, b]
+    if fl[F_WALL] and fl[F_LATERAL]:
+        for node in range(clearance.shape[0]):
+            rv = row0[M_PV] + node
+            rw = row0[M_PW] + node
+            if ptr[rv] == ptr[rv + 1] and ptr[rw] == ptr[rw + 1]:
+                continue
+            _row_dot(ptr, idx, val, rv, X, 0, s1, w)
+            _row_dot(ptr, idx, val, rw, X, 0, s2, w)
+            c2 = clearance[node] * clearance[node]
+            for b in range(w):
+                v = s1[b]
+                u = s2[b]
+                if v * v + u * u <= c2:
+                    continue
+                rp = row0[M_PPHI] + node
+                vd = _row_dot_one(ptr, idx, val, rv, X, m, b)
+                wd = _row_dot_one(ptr, idx, val, rw, X, m, b)
+                phid = _row_dot_one(ptr, idx, val, rp, X, m, b)
+                fv, fw, tqw = wall_node(v, u, vd, wd, sct[S_OMEGA, b] + phid, clearance[node], radius[node],
+                                        sct[S_WALL_K, b], sct[S_WALL_MU, b], sct[S_WALL_VREG, b])
+                for e in range(ptr[rv], ptr[rv + 1]):
+                    f[idx[e], b] += fv * val[e]
+                for e in range(ptr[rw], ptr[rw + 1]):
+                    f[idx[e], b] += fw * val[e]
+                for e in range(ptr[rp], ptr[rp + 1]):
+                    f[idx[e], b] += tqw * val[e]
+    if fl[F_COUPLING]:
+        _contract(pairs, ents, ew, T_N, X, 0, X, 0, f, outer, w)
+        _contract(pairs, ents, ew, T_H, X, m, X, m, f, outer, w)
+        # the linear acceleration estimate the coupling mass acts on: f - Lambda q - D q'
+        for i in range(m):
+            li = lam[i]
+            for b in range(w):
+                rhs[i, b] = f[i, b] - li * X[i, b]
+        _csc_add(ptr, idx, val, row0[M_DAMP], m, X, m, rhs, 0, -1.0, w)
+        _contract(pairs, ents, ew, T_T, rhs, 0, X, 0, f, outer, w)
 
 
 @njit(cache=True, fastmath=True)
-def _contract(pairs, weights, a, a0, b, b0, f, outer):
-    """f[i] -= sum_p weights[i, p] a[a0 + j_p] b[b0 + k_p]: a third-order tensor contracted
-    twice, stored pair-compressed (see :func:`pair_compressed`).  ``outer`` is scratch of
-    at least n_pairs entries; every row is then one contiguous dot product."""
-    n_pairs = pairs.shape[0]
-    for p in range(n_pairs):
-        outer[p] = a[a0 + pairs[p, 0]] * b[b0 + pairs[p, 1]]
-    for i in range(weights.shape[0]):
-        acc = 0.0
-        for p in range(n_pairs):
-            acc += weights[i, p] * outer[p]
-        f[i] -= acc
+def _tile_record(X, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, val, row0, n_nodes, fl,
+                 rec, k_rec, rows, t0, rec_modal, alive, s1, s2, s3, s4, s5):
+    """Write the signals of the tile's nb real strings into rec[k_rec, row]; mark non-finite
+    ones dead (their later records are NaN)."""
+    rd = row0[M_READ]
+    _row_dot(ptr, idx, val, rd + R_BIT_PHI, X, 0, s1, w)
+    _row_dot(ptr, idx, val, rd + R_BIT_PHI, X, m, s2, w)
+    _row_dot(ptr, idx, val, rd + R_TOP_PHI, X, m, s3, w)
+    _row_dot(ptr, idx, val, rd + R_TORQUE, X, 0, s4, w)
+    _row_dot(ptr, idx, val, rd + R_HOOK, X, 0, s5, w)
+    for b in range(nb):
+        row = rows[t0 + b]
+        out = rec[k_rec, row]
+        if not alive[b]:
+            for s in range(N_SIGNALS):
+                out[s] = np.nan
+            if rec_modal.shape[0] > 0:
+                for i in range(m):
+                    rec_modal[k_rec, row, i] = np.nan
+            continue
+        omega = sct[S_OMEGA, b]
+        bit_speed = omega + s2[b]
+        bit_angle = fr[b] + s1[b]
+        wob = 0.0
+        tob = 0.0
+        rop = 0.0
+        if fl[F_BIT_ROCK]:
+            wob = wob_law(bit_angle, wa[b], sct[S_KF, b], sct[S_X0, b])
+            tob = tob_law(wob, bit_speed, sct[S_MU, b], sct[S_R, b], sct[S_A1, b], sct[S_A2, b])
+            rop = rop_law(wob, bit_speed, sct[S_X0, b], sct[S_W0_ROP, b])
+        top_speed = omega + s3[b]
+        mt = 0.0
+        if fl[F_TOP_DRIVE]:
+            mt = motor_torque_law(top_speed, ig[b], sp[b], tq[b], torque_mode,
+                                  sct[S_KP, b], sct[S_KI, b], sct[S_TMAX, b], sct[S_WMAX, b])
+        lateral = 0.0
+        for node in range(n_nodes):
+            v = _row_dot_one(ptr, idx, val, row0[M_PV] + node, X, 0, b)
+            u = _row_dot_one(ptr, idx, val, row0[M_PW] + node, X, 0, b)
+            r2 = v * v + u * u
+            if r2 > lateral:
+                lateral = r2
+        out[0] = top_speed
+        out[1] = s4[b]
+        out[2] = mt
+        out[3] = sct[S_HOOK0, b] - (wa[b] - sct[S_W0_STATIC, b]) + s5[b]
+        out[4] = bit_angle
+        out[5] = bit_speed
+        out[6] = tob
+        out[7] = wob
+        out[8] = rop
+        out[9] = math.sqrt(lateral)
+        if rec_modal.shape[0] > 0:
+            for i in range(m):
+                rec_modal[k_rec, row, i] = X[i, b]
+        if not math.isfinite(out[9]) or not math.isfinite(X[0, b]):
+            alive[b] = False
+
+
+@njit(cache=True, fastmath=True)
+def _run_tile(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, t0, nb,
+              n_steps, record_every, rec_signals, rec_modal,
+              lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc, fl):
+    """Advance rows[t0:t0 + nb] as one tile of ``width`` (a compile-time constant: the tile
+    loops are compiled once per width; nb <= width, a short tile is padded with copies of its
+    last string).  Returns the number of useful records written."""
+    w = literally(width)
+    m = lam.shape[0]
+    m2 = 2 * m
+    n_pairs_max = 1
+    for t in range(3):
+        n_pairs_max = max(n_pairs_max, pairs[t + 1, 0] - pairs[t, 0])
+    Xt = np.empty((m2, w))
+    A = np.empty((m2, w))
+    U0 = np.empty((m, w))
+    U1 = np.empty((m, w))
+    rhs = np.empty((m, w))
+    outer = np.empty((n_pairs_max, w))
+    s1 = np.empty(w)
+    s2 = np.empty(w)
+    s3 = np.empty(w)
+    s4 = np.empty(w)
+    s5 = np.empty(w)
+    motor = np.empty(w)
+    top = np.empty(w)
+    sct = np.empty((N_SCALARS, w))
+    fr = np.empty(w)
+    ig = np.empty(w)
+    wa = np.empty(w)
+    sp = np.empty(w)
+    ws = np.empty(w)
+    tq = np.empty(w)
+    alive = np.ones(w, dtype=np.bool_)
+    dead_at = np.zeros(w, dtype=np.int64)
+    for b in range(w):
+        r = rows[t0 + min(b, nb - 1)]
+        for i in range(m2):
+            Xt[i, b] = X[r, i]
+        for k in range(N_SCALARS):
+            sct[k, b] = sc[r, k]
+        fr[b] = frame[r]
+        ig[b] = integ[r]
+        wa[b] = wob_app[r]
+        sp[b] = speed_set[r]
+        ws[b] = wob_set[r]
+        tq[b] = torque_cmd[r]
+    n_rec_max = rec_signals.shape[0]
+    k_rec = 0
+    for step in range(n_steps + 1):
+        if record_every > 0 and step % record_every == 0 and k_rec < n_rec_max:
+            _tile_record(Xt, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, val, row0, clearance.shape[0],
+                         fl, rec_signals, k_rec, rows, t0, rec_modal, alive, s1, s2, s3, s4, s5)
+            k_rec += 1
+            for b in range(nb):
+                if not alive[b] and dead_at[b] == 0:
+                    dead_at[b] = k_rec
+        if step == n_steps:
+            break
+        _tile_forces(Xt, w, 0.0, fr, ig, wa, sp, tq, torque_mode, sct, lam, ptr, idx, val, row0,
+                     pairs, ents, ew, clearance, radius, const_force, fl, U0, rhs, outer, s1, s2, s3, motor, top)
+        # a = E x + F1 n(x)
+        for j in range(m2):
+            for b in range(w):
+                A[j, b] = 0.0
+        _csc_add(ptr, idx, val, row0[M_E], m2, Xt, 0, A, 0, 1.0, w)
+        _csc_add(ptr, idx, val, row0[M_F1], m, U0, 0, A, 0, 1.0, w)
+        # the drive's integrator advances with the step-start speed error (explicit)
+        for b in range(w):
+            s4[b] = integrator_rate_law(top[b], sp[b], motor[b], sct[S_TMAX, b]) * sct[S_DT, b] \
+                if fl[F_TOP_DRIVE] else 0.0
+        _tile_forces(A, w, 1.0, fr, ig, wa, sp, tq, torque_mode, sct, lam, ptr, idx, val, row0,
+                     pairs, ents, ew, clearance, radius, const_force, fl, U1, rhs, outer, s1, s2, s3, motor, top)
+        # x+ = a + F2 (n(a) - n(x)) / dt
+        for i in range(m):
+            for b in range(w):
+                U1[i, b] -= U0[i, b]
+        for j in range(m2):
+            for b in range(w):
+                Xt[j, b] = A[j, b]
+        _csc_add(ptr, idx, val, row0[M_F2DT], m, U1, 0, Xt, 0, 1.0, w)
+        for b in range(w):
+            dt = sct[S_DT, b]
+            ig[b] += s4[b]
+            if wa[b] != ws[b]:
+                wa[b] = drawworks_step_law(wa[b], ws[b], sct[S_DW_TAU, b], sct[S_DW_RATE, b], dt)
+            fr[b] += sct[S_OMEGA, b] * dt
+    written = 0
+    for b in range(nb):
+        r = rows[t0 + b]
+        for i in range(m2):
+            X[r, i] = Xt[i, b]
+        frame[r] = fr[b]
+        integ[r] = ig[b]
+        wob_app[r] = wa[b]
+        useful = dead_at[b] if dead_at[b] > 0 else k_rec
+        if useful > written:
+            written = useful
+    return written
+
+
+@njit(cache=True)
+def _tiles(n):
+    """(start, size, width) of the tiles covering n rows: tiles of WIDE strings, the rest in
+    tiles of NARROW, a lone string in a tile of one."""
+    n_wide = n // WIDE if n >= WIDE else 0
+    rest = n - n_wide * WIDE
+    n_narrow = (rest + NARROW - 1) // NARROW if rest > 1 else 0
+    n_one = 1 if rest == 1 else 0
+    out = np.empty((n_wide + n_narrow + n_one, 3), dtype=np.int64)
+    k = 0
+    for t in range(n_wide):
+        out[k, 0], out[k, 1], out[k, 2] = t * WIDE, WIDE, WIDE
+        k += 1
+    for t in range(n_narrow):
+        start = n_wide * WIDE + t * NARROW
+        out[k, 0], out[k, 1], out[k, 2] = start, min(NARROW, n - start), NARROW
+        k += 1
+    if n_one:
+        out[k, 0], out[k, 1], out[k, 2] = n - 1, 1, 1
+    return out
+
+
+@njit(cache=True)
+def _run_one_tile(tile, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, n_steps,
+                  record_every, rec_signals, rec_modal, lam, ptr, idx, val, row0, pairs, ents, ew, clearance,
+                  radius, const_force, sc, fl):
+    t0, nb, width = tile[0], tile[1], tile[2]
+    if width == WIDE:
+        return _run_tile(WIDE, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, t0, nb,
+                         n_steps, record_every, rec_signals, rec_modal,
+                         lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc, fl)
+    if width == NARROW:
+        return _run_tile(NARROW, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, t0,
+                         nb, n_steps, record_every, rec_signals, rec_modal,
+                         lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc, fl)
+    return _run_tile(1, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, t0, nb,
+                     n_steps, record_every, rec_signals, rec_modal,
+                     lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc, fl)
+
+
+@njit(cache=True)
+def etd2_run(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, n_steps, record_every,
+             rec_signals, rec_modal, lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc, fl):
+    """Advance the strings ``rows`` of a batch by n_steps ETD2 steps (in place), tile by tile.
+
+    X (B, >= 2m) modal states (q, q') in each row's first 2m entries; frame, integ, wob_app
+    (B,) frame angle, PI integral, applied WOB; speed_set, wob_set, torque_cmd (B,) set
+    points; torque_mode 0 (speed) or 1 (torque); rows (n,) int64 the rows to advance;
+    sc (B, N_SCALARS) the scalar parameters of each row (all rows of one call share the
+    operators, hence dt and Omega).  With record_every > 0 the signals (and modal
+    displacements, when rec_modal has records) are written before every record_every-th
+    step and after the last into rec_signals[k, row] (n_rec, B, N_SIGNALS) /
+    rec_modal[k, row] (n_rec, B, m); a string whose state stops being finite gets NaN
+    records from then on.  Returns the number of useful records: n_rec unless every
+    string diverged, then the count up to the last divergence.
+    """
+    tiles = _tiles(rows.shape[0])
+    written = 0
+    for k in range(tiles.shape[0]):
+        wk = _run_one_tile(tiles[k], X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows,
+                           n_steps, record_every, rec_signals, rec_modal, lam, ptr, idx, val, row0, pairs, ents,
+                           ew, clearance, radius, const_force, sc, fl)
+        written = max(written, wk)
+    return written
+
+
+@njit(cache=True, parallel=True)
+def etd2_run_parallel(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, n_steps,
+                      record_every, rec_signals, rec_modal, lam, ptr, idx, val, row0, pairs, ents, ew, clearance,
+                      radius, const_force, sc, fl):
+    """:func:`etd2_run` with the tiles spread over Numba's threads (same results)."""
+    tiles = _tiles(rows.shape[0])
+    written = np.zeros(tiles.shape[0], dtype=np.int64)
+    for k in prange(tiles.shape[0]):
+        written[k] = _run_one_tile(tiles[k], X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode,
+                                   rows, n_steps, record_every, rec_signals, rec_modal, lam, ptr, idx, val, row0,
+                                   pairs, ents, ew, clearance, radius, const_force, sc, fl)
+    return written.max() if tiles.shape[0] > 0 else 0
+
+
+# ----------------------------------------------------------------- packing (Python side)
+def sparse_columns(dense: np.ndarray, rel_tol: float = 0.0):
+    """(indptr, indices, values) of a dense matrix stored by columns (CSC of A, i.e. CSR of
+    A^T), dropping |a| <= rel_tol * max|A| (rel_tol 0: exact zeros only)."""
+    return sparse_rows(np.atleast_2d(np.asarray(dense, dtype=float)).T, rel_tol)
+
+
+def sparse_rows(dense: np.ndarray, rel_tol: float = 0.0):
+    """(indptr, indices, values) of a dense matrix stored by rows (CSR), dropping
+    |a| <= rel_tol * max|A| (rel_tol 0: exact zeros only)."""
+    dense = np.atleast_2d(np.asarray(dense, dtype=float))
+    scale = float(np.max(np.abs(dense))) if dense.size else 0.0
+    keep = np.abs(dense) > rel_tol * scale if scale > 0 else np.zeros(dense.shape, dtype=bool)
+    counts = keep.sum(axis=1)
+    indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    rows, cols = np.nonzero(keep)
+    return indptr, cols.astype(np.int64), dense[rows, cols]
 
 
 def pair_compressed(dense: np.ndarray, rel_tol: float = 1e-12):
     """(pairs (P, 2) int64, weights (m, P)) of T[i, j, k]: the (j, k) pairs carrying any entry
     above rel_tol * max|T|, with the symmetric pairs (j, k), (k, j) merged when T is
-    symmetric in them (the quadratic forms are)."""
+    symmetric in them (the quadratic forms are); weights at or below rel_tol * max|T| are
+    set to zero (they are the round-off of structurally zero entries)."""
     m = dense.shape[0]
     scale = float(np.max(np.abs(dense))) if dense.size else 0.0
     if scale == 0.0:
@@ -62,200 +487,55 @@ def pair_compressed(dense: np.ndarray, rel_tol: float = 1e-12):
             col = dense[:, j, k] + (dense[:, k, j] if symmetric and k != j else 0.0)
             if np.max(np.abs(col)) > rel_tol * scale:
                 pairs.append((j, k))
-                columns.append(col)
+                columns.append(np.where(np.abs(col) > rel_tol * scale, col, 0.0))
     return (np.ascontiguousarray(np.array(pairs, dtype=np.int64).reshape(-1, 2)),
             np.ascontiguousarray(np.array(columns).T.reshape(m, -1)))
 
 
-@njit(cache=True, inline="always")
-def _bit_and_top(x, m, c_bphi, c_tphi):
-    """(bit twist, bit twist rate, top twist rate) of a modal state x = (q, q')."""
-    bphi = 0.0
-    bphid = 0.0
-    tphid = 0.0
-    for i in range(m):
-        bphi += c_bphi[i] * x[i]
-        bphid += c_bphi[i] * x[m + i]
-        tphid += c_tphi[i] * x[m + i]
-    return bphi, bphid, tphid
+def pack_tensors(compressed):
+    """Pool of pair-compressed tensors [(pairs, weights), ...] for the kernel:
+    ``pairs`` (4 + P, 3) int64: rows 0..3 hold the start of each tensor's pairs (column 0),
+    then one row (tensor, j, k) per pair; ``ents`` (4 + E, 3) int64: rows 0..3 the start of
+    each tensor's entries, then one row (tensor, i, local pair index) per nonzero weight;
+    ``weights`` (4 + E,) float64 aligned with ``ents``."""
+    n_t = len(compressed)
+    pair_rows, ent_rows, ws = [], [], []
+    pair_start, ent_start = [], []
+    for t, (pairs, weights) in enumerate(compressed):
+        pair_start.append(len(pair_rows) + n_t + 1)
+        ent_start.append(len(ent_rows) + n_t + 1)
+        for p, (j, k) in enumerate(pairs):
+            pair_rows.append((t, int(j), int(k)))
+        cols_p, rows_i = np.nonzero(weights.T)  # pair-major: consecutive entries update different rows
+        for p, i in zip(cols_p, rows_i):
+            ent_rows.append((t, int(i), int(p)))
+            ws.append(float(weights[i, p]))
+    pair_start.append(len(pair_rows) + n_t + 1)
+    ent_start.append(len(ent_rows) + n_t + 1)
+    head_p = np.zeros((n_t + 1, 3), dtype=np.int64)
+    head_p[:, 0] = pair_start
+    head_e = np.zeros((n_t + 1, 3), dtype=np.int64)
+    head_e[:, 0] = ent_start
+    pairs_arr = np.vstack([head_p, np.array(pair_rows, dtype=np.int64).reshape(-1, 3)])
+    ents_arr = np.vstack([head_e, np.array(ent_rows, dtype=np.int64).reshape(-1, 3)])
+    w_arr = np.concatenate([np.zeros(n_t + 1), np.array(ws, dtype=float)])
+    return np.ascontiguousarray(pairs_arr), np.ascontiguousarray(ents_arr), np.ascontiguousarray(w_arr)
 
 
-@njit(cache=True, fastmath=True)
-def _forces(x, frame_angle, integ, wob_app, speed_set, torque_cmd, torque_mode,
-            lam, damp, c_bphi, c_bu, c_tphi, kw, pv, pw, pphi, clearance, radius,
-            n_blk, n_val, h_blk, h_val, t_blk, t_val, const_force, sc, fl, f, rhs, outer):
-    """Modal force n(x) into f; returns (motor torque, top speed)."""
-    m = lam.shape[0]
-    omega = sc[S_OMEGA]
-    for i in range(m):
-        f[i] = 0.0
-    if fl[F_CONST_FORCE]:
-        for i in range(m):
-            f[i] = const_force[i]
-    bphi, bphid, tphid = _bit_and_top(x, m, c_bphi, c_tphi)
-    if fl[F_BIT_ROCK]:
-        wob = wob_law(frame_angle + bphi, wob_app, sc[S_KF], sc[S_X0])
-        tob = tob_law(wob, omega + bphid, sc[S_MU], sc[S_R], sc[S_A1], sc[S_A2])
-        dw = wob - wob_app  # the applied set point itself shifts the static field (kw term, hook load)
-        for i in range(m):
-            f[i] -= tob * c_bphi[i] + dw * c_bu[i]
-    if fl[F_LATERAL]:
-        dwob = wob_app - sc[S_W0_STATIC]
-        if dwob != 0.0:
-            for i in range(m):
-                acc = 0.0
-                for j in range(m):
-                    acc += kw[i, j] * x[j]
-                f[i] -= dwob * acc
-    top_speed = omega + tphid
-    motor = 0.0
-    if fl[F_TOP_DRIVE]:
-        motor = motor_torque_law(top_speed, integ, speed_set, torque_cmd, torque_mode,
-                                 sc[S_KP], sc[S_KI], sc[S_TMAX], sc[S_WMAX])
-        for i in range(m):
-            f[i] += motor * c_tphi[i]
-    if fl[F_WALL] and fl[F_LATERAL]:
-        for node in range(pv.shape[0]):
-            v = 0.0
-            w = 0.0
-            for i in range(m):
-                v += pv[node, i] * x[i]
-                w += pw[node, i] * x[i]
-            if v * v + w * w <= clearance[node] * clearance[node]:
-                continue
-            vd = 0.0
-            wd = 0.0
-            phid = 0.0
-            for i in range(m):
-                vd += pv[node, i] * x[m + i]
-                wd += pw[node, i] * x[m + i]
-                phid += pphi[node, i] * x[m + i]
-            fv, fw, tq = wall_node(v, w, vd, wd, omega + phid, clearance[node], radius[node],
-                                   sc[S_WALL_K], sc[S_WALL_MU], sc[S_WALL_VREG])
-            for i in range(m):
-                f[i] += fv * pv[node, i] + fw * pw[node, i] + tq * pphi[node, i]
-    if fl[F_COUPLING]:
-        _contract(n_blk, n_val, x, 0, x, 0, f, outer)
-        _contract(h_blk, h_val, x, m, x, m, f, outer)
-        for i in range(m):
-            acc = f[i] - lam[i] * x[i]
-            for j in range(m):
-                acc -= damp[i, j] * x[m + j]
-            rhs[i] = acc
-        _contract(t_blk, t_val, rhs, 0, x, 0, f, outer)
-    return motor, top_speed
-
-
-@njit(cache=True)
-def _record(x, frame_angle, integ, wob_app, speed_set, torque_cmd, torque_mode, lam, c_bphi, c_tphi,
-            c_torque, c_hook, pv, pw, sc, fl, out):
-    m = lam.shape[0]
-    omega = sc[S_OMEGA]
-    bphi, bphid, tphid = _bit_and_top(x, m, c_bphi, c_tphi)
-    torque = 0.0
-    hook = 0.0
-    for i in range(m):
-        torque += c_torque[i] * x[i]
-        hook += c_hook[i] * x[i]
-    bit_speed = omega + bphid
-    bit_angle = frame_angle + bphi
-    wob = 0.0
-    tob = 0.0
-    rop = 0.0
-    if fl[F_BIT_ROCK]:
-        wob = wob_law(bit_angle, wob_app, sc[S_KF], sc[S_X0])
-        tob = tob_law(wob, bit_speed, sc[S_MU], sc[S_R], sc[S_A1], sc[S_A2])
-        rop = rop_law(wob, bit_speed, sc[S_X0], sc[S_W0_ROP])
-    top_speed = omega + tphid
-    motor = 0.0
-    if fl[F_TOP_DRIVE]:
-        motor = motor_torque_law(top_speed, integ, speed_set, torque_cmd, torque_mode,
-                                 sc[S_KP], sc[S_KI], sc[S_TMAX], sc[S_WMAX])
-    lateral = 0.0
-    for node in range(pv.shape[0]):
-        v = 0.0
-        w = 0.0
-        for i in range(m):
-            v += pv[node, i] * x[i]
-            w += pw[node, i] * x[i]
-        r2 = v * v + w * w
-        if r2 > lateral:
-            lateral = r2
-    out[0] = top_speed
-    out[1] = torque
-    out[2] = motor
-    out[3] = sc[S_HOOK0] - (wob_app - sc[S_W0_STATIC]) + hook
-    out[4] = bit_angle
-    out[5] = bit_speed
-    out[6] = tob
-    out[7] = wob
-    out[8] = rop
-    out[9] = math.sqrt(lateral)
-
-
-@njit(cache=True, fastmath=True)
-def etd2_run(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, n_steps, record_every,
-             rec_signals, rec_modal,
-             E, F1, F2dt, lam, damp, c_bphi, c_bu, c_tphi, c_torque, c_hook, kw, pv, pw, pphi, clearance, radius,
-             n_blk, n_val, h_blk, h_val, t_blk, t_val, const_force, sc, fl):
-    """Advance every string b of the batch by n_steps ETD2 steps (in place).
-
-    X (B, 2m) modal state; frame, integ, wob_app (B,) frame angle, PI integral, applied WOB;
-    speed_set, wob_set, torque_cmd (B,) set points; torque_mode 0 (speed) or 1 (torque).
-    With record_every > 0 the signals (and modal displacements, when rec_modal has rows)
-    are written before every record_every-th step and after the last into
-    rec_signals (n_rec, B, N_SIGNALS) / rec_modal (n_rec, B, m).  Returns the number of
-    records written (recording stops early at a non-finite state).
-    """
-    n_batch = X.shape[0]
-    m = lam.shape[0]
-    dt = sc[S_DT]
-    omega = sc[S_OMEGA]
-    u0 = np.empty(m)
-    u1 = np.empty(m)
-    rhs = np.empty(m)
-    outer = np.empty(m * m)
-    a = np.empty(2 * m)
-    n_rec_max = rec_signals.shape[0]
-    written = 0
-    for b in range(n_batch):
-        x = X[b]
-        k_rec = 0
-        for step in range(n_steps + 1):
-            if record_every > 0 and step % record_every == 0 and k_rec < n_rec_max:
-                _record(x, frame[b], integ[b], wob_app[b], speed_set[b], torque_cmd[b], torque_mode, lam, c_bphi,
-                        c_tphi, c_torque, c_hook, pv, pw, sc, fl, rec_signals[k_rec, b])
-                if rec_modal.shape[0] > 0:
-                    for i in range(m):
-                        rec_modal[k_rec, b, i] = x[i]
-                k_rec += 1
-                if not math.isfinite(rec_signals[k_rec - 1, b, 9]) or not math.isfinite(x[0]):
-                    break
-            if step == n_steps:
-                break
-            motor, top_speed = _forces(x, frame[b], integ[b], wob_app[b], speed_set[b], torque_cmd[b], torque_mode,
-                                       lam, damp, c_bphi, c_bu, c_tphi, kw, pv, pw, pphi, clearance, radius,
-                                       n_blk, n_val, h_blk, h_val, t_blk, t_val, const_force, sc, fl, u0, rhs, outer)
-            for j in range(2 * m):
-                acc = 0.0
-                for i in range(2 * m):
-                    acc += E[j, i] * x[i]
-                for i in range(m):
-                    acc += F1[j, i] * u0[i]
-                a[j] = acc
-            _forces(a, frame[b] + omega * dt, integ[b], wob_app[b], speed_set[b], torque_cmd[b], torque_mode,
-                    lam, damp, c_bphi, c_bu, c_tphi, kw, pv, pw, pphi, clearance, radius,
-                    n_blk, n_val, h_blk, h_val, t_blk, t_val, const_force, sc, fl, u1, rhs, outer)
-            for j in range(2 * m):
-                acc = a[j]
-                for i in range(m):
-                    acc += F2dt[j, i] * (u1[i] - u0[i])
-                x[j] = acc
-            if fl[F_TOP_DRIVE]:
-                integ[b] += integrator_rate_law(top_speed, speed_set[b], motor, sc[S_TMAX]) * dt
-            if wob_app[b] != wob_set[b]:
-                wob_app[b] = drawworks_step_law(wob_app[b], wob_set[b], sc[S_DW_TAU], sc[S_DW_RATE], dt)
-            frame[b] += omega * dt
-        if k_rec > written:
-            written = k_rec
-    return written
+def pack_matrices(matrices):
+    """CSR pool of [(indptr, indices, values), ...]: (ptr, idx, val, row0) with ptr absolute
+    and matrix k's rows starting at ptr[row0[k]]."""
+    ptr_parts, idx_parts, val_parts, row0 = [], [], [], []
+    n_ptr = 0
+    n_val = 0
+    for indptr, indices, values in matrices:
+        row0.append(n_ptr)
+        ptr_parts.append(indptr + n_val)
+        idx_parts.append(indices)
+        val_parts.append(values)
+        n_ptr += len(indptr)
+        n_val += len(values)
+    return (np.ascontiguousarray(np.concatenate(ptr_parts), dtype=np.int64),
+            np.ascontiguousarray(np.concatenate(idx_parts), dtype=np.int64),
+            np.ascontiguousarray(np.concatenate(val_parts), dtype=float),
+            np.array(row0, dtype=np.int64))

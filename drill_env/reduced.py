@@ -33,9 +33,23 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components
 
 from . import kernels
 from .dynamics import SIGNALS, StringDynamics, control_mode_code
+
+PARALLEL_MIN_ROWS = 2 * kernels.TILE  # batches from this size are spread over threads
+
+
+def _drop_round_off(a: np.ndarray, rel_tol: float = 1e-12) -> np.ndarray:
+    """A copy of operator a with the entries at or below rel_tol * max|a| set to zero: the
+    round-off that a modal projection leaves in structurally zero blocks."""
+    a = np.array(a, dtype=float)
+    scale = float(np.max(np.abs(a))) if a.size else 0.0
+    if scale > 0.0:
+        a[np.abs(a) <= rel_tol * scale] = 0.0
+    return a
 
 
 def _quadratic_tensor(func, basis: np.ndarray) -> np.ndarray:
@@ -107,7 +121,9 @@ class ReducedOrderSimulator:
         omega = d.frame_speed_rad_s
         modal_damping = 2.0 * d.options.damping_ratio * np.sqrt(np.abs(lam))
         modal_damping[np.array(kinds) == "rigid"] = 0.0
-        self.damping = np.diag(modal_damping) + omega * (phi.T @ (d.model.G @ phi))
+        # Phi^T G Phi couples only the lateral planes; its other entries are round-off of
+        # structurally zero blocks and are dropped (they would couple every mode to every other)
+        self.damping = np.diag(modal_damping) + _drop_round_off(omega * (phi.T @ (d.model.G @ phi)))
         L = np.zeros((2 * m, 2 * m))
         L[:m, m:] = np.eye(m)
         L[m:, :m] = -np.diag(lam)
@@ -118,9 +134,13 @@ class ReducedOrderSimulator:
         aug[m : 2 * m, 2 * m : 3 * m] = np.eye(m)
         aug[2 * m : 3 * m, 3 * m :] = np.eye(m)
         ex = sla.expm(aug * self.dt_s)
-        self._E = np.ascontiguousarray(ex[: 2 * m, : 2 * m])
-        self._F1 = np.ascontiguousarray(ex[: 2 * m, 2 * m : 3 * m])
-        self._F2dt = np.ascontiguousarray(ex[: 2 * m, 3 * m :] / self.dt_s)
+        # exp(L t) is block diagonal over the connected blocks of L: the entries between blocks
+        # are round-off, set to zero (the propagators stay exact for the operator L)
+        _, block = connected_components(csr_matrix((L != 0) | (L.T != 0)), directed=False)
+        same = block[:, None] == block[None, :]
+        self._E = np.ascontiguousarray(np.where(same, ex[: 2 * m, : 2 * m], 0.0))
+        self._F1 = np.ascontiguousarray(np.where(same[:, m:], ex[: 2 * m, 2 * m : 3 * m], 0.0))
+        self._F2dt = np.ascontiguousarray(np.where(same[:, m:], ex[: 2 * m, 3 * m :] / self.dt_s, 0.0))
         # signal rows in modal coordinates
         self.c_bit_phi = d.row_bit_phi @ phi
         self.c_bit_u = d.row_bit_u @ phi
@@ -139,9 +159,9 @@ class ReducedOrderSimulator:
             N = _quadratic_tensor(model.nonlinear_internal_force, phi)
             H = _quadratic_tensor(lambda v: model.coupling_velocity_force(None, v), phi)
             T = np.stack([phi.T @ (model.coupling_mass(phi[:, k]) @ phi) for k in range(m)], axis=2)  # T[i, j, k]
-            self._tensors = tuple(x for t in (N, H, T) for x in kernels.pair_compressed(t))
+            self._tensors = tuple(kernels.pair_compressed(t) for t in (N, H, T))
         else:
-            self._tensors = (np.zeros((0, 2), dtype=np.int64), np.zeros((m, 0))) * 3
+            self._tensors = ((np.zeros((0, 2), dtype=np.int64), np.zeros((m, 0))),) * 3
         self._no_record = np.zeros((0, 1, kernels.N_SIGNALS))
         self._no_modal = np.zeros((0, 1, m))
         self._kernel_arrays()
@@ -210,16 +230,53 @@ class ReducedOrderSimulator:
         fl[kernels.F_CONST_FORCE] = self.constant_force is not None
         const = self.constant_force if self.constant_force is not None else np.zeros(self.n_modes)
         c = np.ascontiguousarray
-        self._args = (
-            c(self._E), c(self._F1), c(self._F2dt), c(self.eigenvalues), c(self.damping),
-            c(self.c_bit_phi), c(self.c_bit_u), c(self.c_top_phi), c(self.c_surface_torque), c(self.c_hook_load),
-            c(self.K_w), c(self.P_v), c(self.P_w), c(self.P_phi), c(d.node_clearance_m), c(d.node_outer_radius_m),
-            *self._tensors, c(const, dtype=float), sc, fl,
-        )
+        rows, cols = kernels.sparse_rows, kernels.sparse_columns
+        readout = np.vstack([_drop_round_off(r) for r in (self.c_bit_phi, self.c_bit_u, self.c_top_phi,
+                                                          self.c_surface_torque, self.c_hook_load)])
+        ptr, idx, val, row0 = kernels.pack_matrices([
+            cols(self._E), cols(self._F1), cols(self._F2dt), cols(self.damping), cols(_drop_round_off(self.K_w)),
+            rows(_drop_round_off(self.P_v)), rows(_drop_round_off(self.P_w)), rows(_drop_round_off(self.P_phi)),
+            rows(readout)])
+        pairs, ents, weights = kernels.pack_tensors(self._tensors)
+        self._scalars = sc
+        self._flags = fl
+        self._operators = (c(self.eigenvalues), ptr, idx, val, row0, pairs, ents, weights,
+                           c(d.node_clearance_m, dtype=float), c(d.node_outer_radius_m, dtype=float),
+                           c(const, dtype=float))
+        self._rows_cache = {}
 
     def scalar_parameters(self) -> np.ndarray:
-        """A copy of the kernel's scalar parameters (indices ``drill_env.kernels.S_*``)."""
-        return self._args[-2].copy()
+        """A copy of the kernel's scalar parameters (N_SCALARS,), indices ``drill_env.kernels.S_*``."""
+        return self._scalars.copy()
+
+    def advance(self, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, mode_code: float, rows,
+                n_steps: int, record_every: int, rec_signals, rec_modal, scalars) -> int:
+        """The kernel call without checks or allocation (the hot path of the environments).
+
+        All arrays are C-contiguous float64 (``rows`` int64) with the layouts of
+        :func:`drill_env.kernels.etd2_run`; ``scalars`` (B, N_SCALARS) per row.  Rows are
+        advanced tile by tile, over Numba's threads when there are at least
+        ``PARALLEL_MIN_ROWS`` of them.  Returns the number of useful records."""
+        kernel = kernels.etd2_run_parallel if rows.shape[0] >= PARALLEL_MIN_ROWS else kernels.etd2_run
+        return kernel(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, mode_code, rows, n_steps,
+                      record_every, rec_signals, rec_modal, *self._operators, scalars, self._flags)
+
+    def row_scalars(self, batch: int, scalars=None) -> np.ndarray:
+        """Scalar parameters per row, (batch, N_SCALARS): ``scalars`` (N_SCALARS,) or
+        (batch, N_SCALARS), default :meth:`scalar_parameters`, broadcast."""
+        base = self._scalars if scalars is None else np.asarray(scalars, dtype=float)
+        if base.shape == (kernels.N_SCALARS,):
+            return np.ascontiguousarray(np.broadcast_to(base, (batch, kernels.N_SCALARS)))
+        if base.shape != (batch, kernels.N_SCALARS):
+            raise ValueError(f"scalars must have shape ({kernels.N_SCALARS},) or ({batch}, {kernels.N_SCALARS}), "
+                             f"got {base.shape}")
+        return np.ascontiguousarray(base)
+
+    def _all_rows(self, batch: int) -> np.ndarray:
+        rows = self._rows_cache.get(batch)
+        if rows is None:
+            rows = self._rows_cache[batch] = np.arange(batch, dtype=np.int64)
+        return rows
 
     def _broadcast(self, value, batch: int, name: str) -> np.ndarray:
         arr = np.asarray(value, dtype=float)
@@ -260,10 +317,11 @@ class ReducedOrderSimulator:
             arr = getattr(state, name)
             if not (arr.flags.c_contiguous and arr.dtype == np.float64):
                 setattr(state, name, np.ascontiguousarray(arr, dtype=float))
-        args = self._args if scalars is None else self._args[:-2] + (scalars, self._args[-1])
-        written = kernels.etd2_run(
-            state.modal, state.frame_angle_rad, state.integrator, state.applied_wob_n, speed, wob, torque,
-            control_mode_code(control_mode), int(n_steps), int(record_every), rec, rec_modal, *args)
+        if state.modal.shape[1] != 2 * self.n_modes:
+            raise ValueError(f"state.modal must have shape (B, {2 * self.n_modes}), got {state.modal.shape}")
+        written = self.advance(state.modal, state.frame_angle_rad, state.integrator, state.applied_wob_n, speed, wob,
+                               torque, control_mode_code(control_mode), self._all_rows(batch), int(n_steps),
+                               int(record_every), rec, rec_modal, self.row_scalars(batch, scalars))
         state.time_s = state.time_s + n_steps * self.dt_s
         if record_every > 0:
             return rec[:written], (rec_modal[:written] if record_modal else None)
