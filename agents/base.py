@@ -17,7 +17,7 @@ import numpy as np
 RPM = 2.0 * math.pi / 60.0
 
 _REQUIRED = ("rpm_range", "wob_range_n", "torque_range_n_m", "control_mode", "observe", "control_dt_s",
-             "_speed_nom", "_torque_nom", "_wob_nom", "observation_space", "action_space")
+             "speed_scale_rad_s", "torque_scale_n_m", "wob_scale_n", "observation_space", "action_space")
 
 # observation indices shared by both layouts (see drill_env.envs.StickSlipEnv)
 OBS_SURFACE_SPEED = 0
@@ -85,8 +85,8 @@ class Controller:
     A controller is built for one env, ``Controller(env)`` (a Gymnasium env, wrapped or
     not, or an SB3 ``DummyVecEnv`` of identical envs), and reads the env's scaling from
     ``env.unwrapped``: ``rpm_range``, ``wob_range_n``, ``torque_range_n_m``,
-    ``control_mode``, ``observe``, ``control_dt_s`` and the nominal scales ``_speed_nom``,
-    ``_torque_nom``, ``_wob_nom`` of the observation.  It raises ``ValueError`` on an env
+    ``control_mode``, ``observe``, ``control_dt_s`` and the nominal scales ``speed_scale_rad_s``,
+    ``torque_scale_n_m``, ``wob_scale_n`` of the observation.  It raises ``ValueError`` on an env
     whose ``control_mode`` is not in ``supported_control_modes``.
 
     ``predict`` takes one raw observation (n_obs,) or a batch (n_envs, n_obs) (not
@@ -135,9 +135,9 @@ class Controller:
         self.rpm_range = tuple(float(x) for x in u.rpm_range)
         self.wob_range_n = tuple(float(x) for x in u.wob_range_n)
         self.torque_range_n_m = tuple(float(x) for x in u.torque_range_n_m)
-        self.speed_nom = float(u._speed_nom)
-        self.torque_nom = float(u._torque_nom)
-        self.wob_nom = float(u._wob_nom)
+        self.speed_nom = float(u.speed_scale_rad_s)
+        self.torque_nom = float(u.torque_scale_n_m)
+        self.wob_nom = float(u.wob_scale_n)
         self.n_obs = int(u.observation_space.shape[0])
         self._memory = None
 

@@ -50,7 +50,7 @@ def main() -> None:
     pendulum = steps_per_second("Pendulum-v1", args.steps)
     env = gym.make("DrillEnv/StickSlip-v0").unwrapped
     env.reset(seed=0)
-    sim = env._sim
+    sim = env.simulator
     print(f"model: {sim.dynamics.model.describe()}; reduced basis {sim.n_modes} modes; "
           f"{env.n_substeps} integrator steps of {env.sim_dt_s:g} s per env step")
     for env_id, sps in ours.items():

@@ -13,9 +13,11 @@ array passed in.  Definitions:
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
+from numba import njit
 
 STICK_THRESHOLD_RAD_S = 0.1
 """Default bit speed (rad/s, about 1 rpm) under which the bit counts as stuck."""
@@ -61,9 +63,14 @@ def mechanical_specific_energy(wob_n, tob_n_m, bit_speed_rad_s, rop_m_s, bit_dia
     if not bit_diameter_m > 0:
         raise ValueError(f"bit_diameter_m must be > 0, got {bit_diameter_m!r}")
     area = np.pi / 4.0 * bit_diameter_m**2
-    rop_mean = float(rop.mean())
-    rotary = float(np.mean(tob * w)) / (area * rop_mean) if rop_mean > 0 else float("inf")
-    return float(wob.mean()) / area + rotary
+    return float(teale_mse(float(wob.mean()), float(np.mean(tob * w)), float(rop.mean()), area))
+
+
+@njit(cache=True)
+def teale_mse(mean_wob_n, mean_bit_power_w, mean_rop_m_s, bit_area_m2):
+    """Teale's MSE (Pa) from window means: WOB / A + (TOB w) / (A ROP); infinite at zero ROP."""
+    rotary = mean_bit_power_w / (bit_area_m2 * mean_rop_m_s) if mean_rop_m_s > 0 else math.inf
+    return mean_wob_n / bit_area_m2 + rotary
 
 
 @dataclass(frozen=True)

@@ -182,7 +182,7 @@ def test_linear_model_is_the_implementation(torque_env, speed_env):
             o = obs.copy()
             o[0] += np.float32(0.002 * rng.standard_normal())
             o[1] += np.float32(0.002 * rng.standard_normal())
-            y = np.array([float(o[0]) * u._speed_nom - ctrl.speed_set_rad_s, float(o[1]) * u._torque_nom])
+            y = np.array([float(o[0]) * u.speed_scale_rad_s - ctrl.speed_set_rad_s, float(o[1]) * u.torque_scale_n_m])
             expected = (C @ x + D @ y).item()
             a, x_next = ctrl.predict(o)
             if ctrl.linear_output == "torque":

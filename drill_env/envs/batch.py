@@ -1,0 +1,316 @@
+"""A batch of stick-slip episodes: the state and the step that the single and the vector env share.
+
+:class:`StickSlipBatch` holds B episodes (rows) as arrays with a leading batch axis: the
+modal states of the reduced-order strings, the drive and draw-works set points, the
+statistics window, telemetry, noise and the outputs of the last step (observation,
+reward, termination, info values).  A step is: actions -> set points (array operations),
+one kernel call per string model (:meth:`drill_env.reduced.ReducedOrderSimulator.advance`,
+rows of the same model share it), then one call of
+:func:`drill_env.envs.post.post_process`.  :class:`~drill_env.envs.StickSlipEnv` is a batch
+of one; :class:`~drill_env.envs.StickSlipVectorEnv` a batch of ``num_envs``.
+
+Rows of one batch may run different string models (randomised pipe length and damping):
+each model gets its own cached simulator, and the state array is as wide as the largest
+basis.  Reset states are cached: the default reset (120 s of warm-up into developed
+stick-slip) is computed once per scenario and then copied.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from dataclasses import replace
+from functools import lru_cache
+
+import numpy as np
+
+from ..config import DrillStringConfig
+from ..dynamics import SimulationOptions, StringDynamics
+from ..kernels import N_SCALARS, N_SIGNALS, S_MU
+from ..reduced import PARALLEL_MIN_ROWS, ReducedOrderSimulator
+from . import post
+from .params import RPM, SCENARIO_KEYS, SPEED_NOMINAL_RAD_S, TORQUE_NOMINAL_N_M, WOB_NOMINAL_N, StickSlipParams
+
+NOISE_BLOCK = 256  # sensor-noise triples drawn at a time from a row's generator
+_RESET_CACHE_SIZE = 4096
+_reset_states: OrderedDict = OrderedDict()
+
+
+@lru_cache(maxsize=64)
+def simulator_for(config: DrillStringConfig, options: SimulationOptions) -> ReducedOrderSimulator:
+    """Reduced-order simulators are built once per (string, options) and shared (read-only)."""
+    return ReducedOrderSimulator(StringDynamics(config, options))
+
+
+def scenario_config(base: DrillStringConfig, pipe_length_m: float | None) -> DrillStringConfig:
+    """``base`` with the drill pipe (first segment) ``pipe_length_m`` long."""
+    if pipe_length_m is None or pipe_length_m == base.segments[0].length_m:
+        return base
+    segments = (replace(base.segments[0], length_m=float(pipe_length_m)),) + base.segments[1:]
+    return base.with_changes(segments=segments)
+
+
+class StickSlipBatch:
+    """B stick-slip episodes stepped together (see the module docstring).
+
+    Parameters
+    ----------
+    params : StickSlipParams
+    n_rows : int
+        Batch size B.
+    """
+
+    def __init__(self, params: StickSlipParams, n_rows: int):
+        if isinstance(n_rows, bool) or not isinstance(n_rows, (int, np.integer)) or n_rows < 1:
+            raise ValueError(f"n_rows must be an integer >= 1, got {n_rows!r}")
+        p = params
+        B = int(n_rows)
+        self.params = p
+        self.n_rows = B
+        self.n_substeps = p.n_substeps
+        self.mode_code = 1.0 if p.control_mode == "torque" else 0.0
+        self.all_rows = np.arange(B, dtype=np.int64)
+        # physics state
+        self.modal = np.zeros((B, 0))
+        self.frame = np.zeros(B)
+        self.integrator = np.zeros(B)
+        self.applied_wob = np.zeros(B)
+        self.speed_set = np.zeros(B)
+        self.wob_set = np.zeros(B)
+        self.torque_cmd = np.zeros(B)
+        self.scalars = np.zeros((B, N_SCALARS))
+        self.rec = np.zeros((self.n_substeps + 1, B, N_SIGNALS))
+        self._no_rec = np.zeros((0, B, N_SIGNALS))
+        self._no_modal = np.zeros((0, B, 1))
+        self.sim_index = np.full(B, -1, dtype=np.int64)
+        self.simulators: list[ReducedOrderSimulator] = []
+        self._groups: list[tuple[ReducedOrderSimulator, np.ndarray]] = []
+        # post-processing state
+        self.hist = np.zeros((B, 3, p.n_history))
+        self.hist_pos = np.zeros(B, dtype=np.int64)
+        self.hist_count = np.zeros(B, dtype=np.int64)
+        self.stats = np.zeros((B, post.N_STATS))
+        self.last = np.zeros((B, N_SIGNALS))
+        self.a_clip = np.zeros((B, 2))
+        self.prev_action = np.zeros((B, 2))
+        self.hook0 = np.ones(B)
+        self.steps = np.zeros(B, dtype=np.int64)
+        self.noise = np.zeros((B, NOISE_BLOCK if p.sensor_noise > 0 else 1, 3))
+        self.noise_pos = np.zeros(B, dtype=np.int64)
+        period = p.telemetry_period_s
+        capacity = 1 if period is None else int(p.telemetry_delay_s / period) + int(p.control_dt_s / period) + 4
+        self.tel_queue = np.zeros((B, capacity, 3))
+        self.tel_head = np.zeros(B, dtype=np.int64)
+        self.tel_len = np.zeros(B, dtype=np.int64)
+        self.tel_value = np.zeros(B)
+        self.tel_sent = np.zeros(B)
+        self.obs_low, self.obs_high = p.observation_bounds()
+        self.obs = np.zeros((B, p.n_obs), dtype=np.float32)
+        self.reward = np.zeros(B)
+        self.terminated = np.zeros(B, dtype=bool)
+        self.info = np.zeros((B, post.N_INFO))
+        self.scenario = {k: np.zeros(B) for k in SCENARIO_KEYS}
+        self.pp = self._constants()
+
+    def _constants(self) -> np.ndarray:
+        p = self.params
+        pp = np.zeros(post.N_PARAMS)
+        pp[post.P_W_SS] = p.reward_stick_slip
+        pp[post.P_W_ROP] = p.reward_rop
+        pp[post.P_W_TQ] = p.reward_torque
+        pp[post.P_W_ACT] = p.reward_action
+        pp[post.P_SPEED_NOM] = SPEED_NOMINAL_RAD_S
+        pp[post.P_TORQUE_NOM] = TORQUE_NOMINAL_N_M
+        pp[post.P_WOB_NOM] = WOB_NOMINAL_N
+        pp[post.P_ROP_NOM] = p.rop_nominal_m_s
+        pp[post.P_SOFT] = p.torque_soft_limit_n_m
+        pp[post.P_TWIST] = p.twist_off_torque_n_m
+        pp[post.P_NOISE] = p.sensor_noise
+        pp[post.P_TORQUE_MODE] = self.mode_code
+        pp[post.P_SURFACE] = 1.0 if p.observe == "surface" else 0.0
+        pp[post.P_TEL_PERIOD] = p.telemetry_period_s or 0.0
+        pp[post.P_TEL_DELAY] = p.telemetry_delay_s or 0.0
+        pp[post.P_CONTROL_DT] = p.control_dt_s
+        pp[post.P_SIM_DT] = p.sim_dt_s
+        pp[post.P_BIT_AREA] = math.pi / 4.0 * p.config.bit.bit_diameter_m ** 2
+        pp[post.P_STICK] = post.STICK_THRESHOLD
+        return pp
+
+    # ------------------------------------------------------------------ models
+    def simulator_of(self, scenario: dict) -> ReducedOrderSimulator:
+        """The (cached) simulator of a scenario's string model: pipe length and damping."""
+        p = self.params
+        cfg = scenario_config(p.config, scenario["pipe_length_m"])
+        opts = SimulationOptions(modes_per_kind=p.n_modes, damping_ratio=scenario["damping_ratio"],
+                                 coupling=p.coupling, sim_dt_s=p.sim_dt_s)
+        return simulator_for(cfg, opts)
+
+    def _model_index(self, sim: ReducedOrderSimulator) -> int:
+        for k, s in enumerate(self.simulators):
+            if s is sim:
+                return k
+        self.simulators.append(sim)
+        width = 2 * sim.n_modes
+        if width > self.modal.shape[1]:
+            wider = np.zeros((self.n_rows, width))
+            wider[:, : self.modal.shape[1]] = self.modal
+            self.modal = wider
+        return len(self.simulators) - 1
+
+    def _rebuild_groups(self) -> None:
+        self._groups = []
+        for k, sim in enumerate(self.simulators):
+            rows = np.flatnonzero(self.sim_index == k).astype(np.int64)
+            if rows.size:
+                self._groups.append((sim, rows))
+
+    def _advance(self, sim, rows, n_steps, record_every, rec, mode_code):
+        return sim.advance(self.modal, self.frame, self.integrator, self.applied_wob, self.speed_set, self.wob_set,
+                           self.torque_cmd, mode_code, rows, n_steps, record_every, rec, self._no_modal, self.scalars)
+
+    def _post(self, rows, first, count, is_reset):
+        fn = post.post_process_parallel if rows.shape[0] >= PARALLEL_MIN_ROWS else post.post_process
+        fn(rows, self.rec, first, count, is_reset, self.a_clip, self.prev_action, self.hist, self.hist_pos,
+           self.hist_count, self.stats, self.last, self.speed_set, self.wob_set, self.torque_cmd, self.hook0,
+           self.steps, self.pp, self.noise, self.noise_pos, self.tel_queue, self.tel_head, self.tel_len,
+           self.tel_value, self.tel_sent, self.obs, self.obs_low, self.obs_high, self.reward, self.terminated,
+           self.info)
+
+    def _refill_noise(self, rows, rngs) -> None:
+        if self.params.sensor_noise <= 0:
+            return
+        for r in rows[self.noise_pos[rows] >= self.noise.shape[1]]:
+            self.noise[r] = rngs[r].standard_normal((self.noise.shape[1], 3))
+            self.noise_pos[r] = 0
+
+    # ------------------------------------------------------------------ reset
+    def reset_rows(self, rows, rngs, options: dict | None = None) -> list[dict]:
+        """Start new episodes in ``rows`` (the scenario drawn from ``rngs[row]``, then
+        ``options``); writes their observation and info values.  Returns the scenarios."""
+        p = self.params
+        rows = np.asarray(rows, dtype=np.int64)
+        scenarios = []
+        pending: dict = {}
+        regroup = False
+        for r in rows:
+            rng = rngs[r]
+            scenario = p.draw_scenario(rng, options)
+            initial_state = scenario.pop("initial_state")
+            scenarios.append(scenario)
+            sim = self.simulator_of(scenario)
+            k = self._model_index(sim)
+            if self.sim_index[r] != k:
+                self.sim_index[r] = k
+                regroup = True
+            for key in SCENARIO_KEYS:
+                self.scenario[key][r] = scenario[key]
+            self.scalars[r] = sim.scalar_parameters()
+            self.scalars[r, S_MU] = scenario["friction_coefficient"]
+            speed0 = scenario["rpm"] * RPM
+            wob0 = scenario["wob_n"]
+            self.speed_set[r] = speed0
+            self.wob_set[r] = wob0
+            self.torque_cmd[r] = sim.dynamics.initial_torque_n_m(0.0, speed0, wob0)
+            self.hook0[r] = sim.dynamics.model.gravity.hook_load_n
+            warm = int(round(p.warmup_s / p.sim_dt_s)) if initial_state == "stick-slip" else 0
+            key = (id(sim), scenario["friction_coefficient"], wob0, speed0, warm)
+            cached = _reset_states.get(key)
+            if cached is not None and cached[0] is sim:
+                _reset_states.move_to_end(key)
+                self._write_state(r, sim, cached[1])
+            else:
+                st = sim.initial_state(wob_n=wob0, speed_rad_s=speed0)
+                self._write_state(r, sim, (st.modal[0], st.frame_angle_rad[0], st.integrator[0],
+                                           st.applied_wob_n[0]))
+                pending.setdefault(key, (warm, k, []))[2].append(r)
+            self.a_clip[r] = p.action_for(scenario["rpm"], wob0, self.torque_cmd[r])
+            self.hist_pos[r] = 0
+            self.hist_count[r] = 0
+            self.steps[r] = 0
+            self.tel_value[r] = speed0
+            self.tel_sent[r] = 0.0
+            self.tel_head[r] = 0
+            self.tel_len[r] = 0
+            if p.sensor_noise > 0:
+                self.noise[r] = rng.standard_normal((self.noise.shape[1], 3))
+                self.noise_pos[r] = 0
+        # warm-ups: each new reset state computed once (one kernel call per warm-up length and
+        # string model), cached, and copied to the other rows that asked for it
+        by_call: dict = {}
+        for key, (warm, k, todo) in pending.items():
+            by_call.setdefault((warm, k), []).append((key, todo))
+        for (warm, k), items in by_call.items():
+            sim = self.simulators[k]
+            m2 = 2 * sim.n_modes
+            firsts = np.array([todo[0] for _, todo in items], dtype=np.int64)
+            if warm > 0:
+                self._advance(sim, firsts, warm, 0, self._no_rec, 0.0)
+            for key, todo in items:
+                r0 = todo[0]
+                state = (self.modal[r0, :m2].copy(), self.frame[r0], self.integrator[r0], self.applied_wob[r0])
+                _reset_states[key] = (sim, state)
+                if len(_reset_states) > _RESET_CACHE_SIZE:
+                    _reset_states.popitem(last=False)
+                for r in todo[1:]:
+                    self._write_state(r, sim, state)
+        if regroup or not self._groups:
+            self._rebuild_groups()
+        # the first record of each new episode, then its observation and info
+        for k in np.unique(self.sim_index[rows]):
+            sel = rows[self.sim_index[rows] == k]
+            self._advance(self.simulators[k], sel, 0, 1, self.rec, self.mode_code)
+        self._post(rows, 0, 1, True)
+        return scenarios
+
+    def _write_state(self, r, sim, state) -> None:
+        modal, frame, integ, wob = state
+        m2 = 2 * sim.n_modes
+        self.modal[r, :m2] = modal
+        self.modal[r, m2:] = 0.0
+        self.frame[r] = frame
+        self.integrator[r] = integ
+        self.applied_wob[r] = wob
+
+    # ------------------------------------------------------------------ step
+    def step(self, actions: np.ndarray, rngs, post_rows=None) -> None:
+        """One env step of every row with ``actions`` (B, 2) (finite; clipped to [-1, 1] here).
+        Outputs (obs, reward, terminated, info) are written for ``post_rows`` (default all):
+        the vector env leaves out the rows it is about to reset."""
+        p = self.params
+        np.clip(actions, -1.0, 1.0, out=self.a_clip)
+        frac0 = 0.5 * (self.a_clip[:, 0] + 1.0)
+        frac1 = 0.5 * (self.a_clip[:, 1] + 1.0)
+        lo, hi = p.wob_range_n
+        np.multiply(frac1, hi - lo, out=self.wob_set)
+        self.wob_set += lo
+        if p.control_mode == "speed":
+            lo, hi = p.rpm_range
+            np.multiply(frac0, (hi - lo) * RPM, out=self.speed_set)
+            self.speed_set += lo * RPM
+            self.torque_cmd[:] = 0.0
+        else:
+            lo, hi = p.torque_range_n_m
+            np.multiply(frac0, hi - lo, out=self.torque_cmd)
+            self.torque_cmd += lo
+        for sim, rows in self._groups:
+            self._advance(sim, rows, self.n_substeps, 1, self.rec, self.mode_code)
+        rows = self.all_rows if post_rows is None else post_rows
+        self.steps[rows] += 1
+        self._refill_noise(rows, rngs)
+        self._post(rows, 1, self.n_substeps, False)
+
+    # ------------------------------------------------------------------ outputs
+    def info_dict(self, b: int, after_reset: bool) -> dict:
+        """The info of row b as the single env returns it (floats; ``twist_off`` and
+        ``mse_pa`` only after a step, ``mse_pa`` only when the step stayed finite)."""
+        values = self.info[b]
+        info = {key: float(values[i]) for i, key in enumerate(post.INFO_KEYS[: post.I_MSE])}
+        if not after_reset:
+            if not math.isnan(values[post.I_MSE]):
+                info["mse_pa"] = float(values[post.I_MSE])
+            info["twist_off"] = bool(values[post.I_TWIST_OFF])
+        info["scenario"] = {key: float(self.scenario[key][b]) for key in SCENARIO_KEYS}
+        return info
+
+    def simulator_of_row(self, b: int) -> ReducedOrderSimulator:
+        return self.simulators[self.sim_index[b]]

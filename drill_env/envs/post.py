@@ -1,0 +1,254 @@
+"""What an env step makes of the recorded signals, for a batch of sub-envs (Numba).
+
+After the kernel of :mod:`drill_env.kernels` has recorded the signals of an env step, one
+function, :func:`post_process`, does for every active row of the batch: the ring buffer of
+the statistics window (bit speed, surface speed, surface torque) and its statistics, the
+reward terms, the termination, the telemetry channel, the observation (with the row's
+pre-drawn sensor noise) and the info values.  The single env calls it with a batch of one,
+the vector env with all its sub-envs; there is one implementation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from ..kernels import N_SIGNALS
+from ..metrics import STICK_THRESHOLD_RAD_S, teale_mse
+
+# signal columns of the kernel record (drill_env.dynamics.SIGNALS)
+SURF_SPEED, SURF_TORQUE, MOTOR, HOOK, BIT_ANGLE, BIT_SPEED, TOB, WOB, ROP, LATERAL = range(N_SIGNALS)
+
+# env constants (indices into the float parameter array)
+(P_W_SS, P_W_ROP, P_W_TQ, P_W_ACT, P_SPEED_NOM, P_TORQUE_NOM, P_WOB_NOM, P_ROP_NOM, P_SOFT, P_TWIST,
+ P_NOISE, P_TORQUE_MODE, P_SURFACE, P_TEL_PERIOD, P_TEL_DELAY, P_CONTROL_DT, P_SIM_DT, P_BIT_AREA,
+ P_STICK) = range(19)
+N_PARAMS = 19
+
+# window statistics per row: mean, std, max, min of the three window signals, stick fraction
+(ST_MEAN, ST_STD, ST_HIGH, ST_LOW) = (0, 3, 6, 9)
+ST_STUCK = 12
+N_STATS = 13
+
+# info values per row (INFO_KEYS order)
+INFO_KEYS = ("reward_stick_slip", "reward_rop", "reward_torque", "reward_action", "stick_slip_severity",
+             "stick_fraction", "bit_speed_rad_s", "surface_speed_rad_s", "surface_torque_n_m",
+             "surface_torque_fluctuation", "motor_torque_n_m", "hook_load_n", "tob_n_m", "wob_n", "rop_m_per_h",
+             "max_lateral_m", "speed_set_point_rad_s", "wob_set_point_n", "torque_command_n_m", "time_s",
+             "mse_pa", "twist_off")
+(I_R_SS, I_R_ROP, I_R_TQ, I_R_ACT, I_SSI, I_STICK, I_BIT_SPEED, I_SURF_SPEED, I_SURF_TORQUE, I_TQ_FLUCT, I_MOTOR,
+ I_HOOK, I_TOB, I_WOB, I_ROP, I_LATERAL, I_SPEED_SET, I_WOB_SET, I_TORQUE_CMD, I_TIME, I_MSE,
+ I_TWIST_OFF) = range(len(INFO_KEYS))
+N_INFO = len(INFO_KEYS)
+STICK_THRESHOLD = STICK_THRESHOLD_RAD_S
+
+
+@njit(cache=True, fastmath=False)
+def _post_row(b, rec, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats, last,
+              speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos,
+              tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward, terminated, info):
+    n_hist = hist.shape[2]
+    # ------------------------------------------------ samples of this step
+    finite = True
+    for k in range(first, first + count):
+        for s in range(N_SIGNALS):
+            if not math.isfinite(rec[k, b, s]):
+                finite = False
+    if finite:
+        kk = min(count, n_hist)
+        pos = hist_pos[b]
+        for k in range(first + count - kk, first + count):
+            hist[b, 0, pos] = rec[k, b, BIT_SPEED]
+            hist[b, 1, pos] = rec[k, b, SURF_SPEED]
+            hist[b, 2, pos] = rec[k, b, SURF_TORQUE]
+            pos += 1
+            if pos == n_hist:
+                pos = 0
+        hist_pos[b] = pos
+        hist_count[b] = min(hist_count[b] + kk, n_hist)
+        for s in range(N_SIGNALS):
+            last[b, s] = rec[first + count - 1, b, s]
+    # ------------------------------------------------ window statistics
+    n = hist_count[b]
+    if n > 0:
+        stuck = 0
+        for c in range(3):
+            acc = 0.0
+            acc2 = 0.0
+            hi = -math.inf
+            lo = math.inf
+            for k in range(n):
+                x = hist[b, c, k]
+                acc += x
+                acc2 += x * x
+                hi = max(hi, x)
+                lo = min(lo, x)
+                if c == 0 and abs(x) < pp[P_STICK]:
+                    stuck += 1
+            mean = acc / n
+            stats[b, ST_MEAN + c] = mean
+            stats[b, ST_STD + c] = math.sqrt(max(acc2 / n - mean * mean, 0.0))
+            stats[b, ST_HIGH + c] = hi
+            stats[b, ST_LOW + c] = lo
+        stats[b, ST_STUCK] = stuck / n
+    # ------------------------------------------------ reward, termination, telemetry
+    time_s = steps[b] * pp[P_CONTROL_DT]
+    r_ss = 0.0
+    r_rop = 0.0
+    r_tq = 0.0
+    r_act = 0.0
+    twist_off = False
+    mse = np.nan
+    if not is_reset:
+        mean_bit = stats[b, ST_MEAN]
+        if finite:
+            dev = 0.0
+            rop = 0.0
+            tq_max = -math.inf
+            tq_abs = 0.0
+            wob_sum = 0.0
+            power = 0.0
+            for k in range(first, first + count):
+                dev += abs(rec[k, b, BIT_SPEED] - mean_bit)
+                rop += rec[k, b, ROP]
+                tq_max = max(tq_max, rec[k, b, SURF_TORQUE])
+                tq_abs = max(tq_abs, abs(rec[k, b, SURF_TORQUE]))
+                wob_sum += rec[k, b, WOB]
+                power += rec[k, b, TOB] * rec[k, b, BIT_SPEED]
+            r_ss = -pp[P_W_SS] * (dev / count) / max(mean_bit, 1.0)
+            r_rop = pp[P_W_ROP] * (rop / count) / pp[P_ROP_NOM]
+            r_tq = -pp[P_W_TQ] * max(0.0, tq_max - pp[P_SOFT]) / pp[P_TORQUE_NOM]
+            twist_off = tq_abs > pp[P_TWIST]
+            mse = teale_mse(wob_sum / count, power / count, rop / count, pp[P_BIT_AREA])
+        else:
+            r_ss = -pp[P_W_SS]
+        da0 = a_clip[b, 0] - prev_action[b, 0]
+        da1 = a_clip[b, 1] - prev_action[b, 1]
+        r_act = -pp[P_W_ACT] * (da0 * da0 + da1 * da1) / 4.0
+        total = r_ss + r_rop + r_tq + r_act
+        reward[b] = total if math.isfinite(total) else -10.0
+        terminated[b] = (not finite) or twist_off or last[b, LATERAL] >= 1.0
+        if pp[P_TEL_PERIOD] > 0.0:
+            period = pp[P_TEL_PERIOD]
+            t0 = time_s - pp[P_CONTROL_DT]
+            k0 = math.floor(t0 / period + 1e-9) + 1
+            k1 = math.floor(time_s / period + 1e-9)
+            cap = tel_queue.shape[1]
+            for kt in range(k0, k1 + 1):
+                t_sample = kt * period
+                idx = min(count - 1, max(0, int(round((t_sample - t0) / pp[P_SIM_DT])) - 1))
+                slot = (tel_head[b] + tel_len[b]) % cap
+                tel_queue[b, slot, 0] = t_sample + pp[P_TEL_DELAY]
+                tel_queue[b, slot, 1] = t_sample
+                tel_queue[b, slot, 2] = rec[first + idx, b, BIT_SPEED]
+                tel_len[b] += 1
+            while tel_len[b] > 0 and tel_queue[b, tel_head[b], 0] <= time_s + 1e-9:
+                tel_sent[b] = tel_queue[b, tel_head[b], 1]
+                tel_value[b] = tel_queue[b, tel_head[b], 2]
+                tel_head[b] = (tel_head[b] + 1) % cap
+                tel_len[b] -= 1
+    else:
+        reward[b] = 0.0
+        terminated[b] = False
+    for j in range(2):
+        prev_action[b, j] = a_clip[b, j]
+    # ------------------------------------------------ observation
+    sn = pp[P_SPEED_NOM]
+    tn = pp[P_TORQUE_NOM]
+    wn = pp[P_WOB_NOM]
+    h0 = max(abs(hook0[b]), 1.0)
+    setpoint = torque_cmd[b] / tn if pp[P_TORQUE_MODE] > 0.5 else speed_set[b] / sn
+    o = obs[b]
+    if pp[P_SURFACE] < 0.5:
+        o[0] = last[b, SURF_SPEED] / sn
+        o[1] = last[b, SURF_TORQUE] / tn
+        o[2] = last[b, HOOK] / h0
+        o[3] = setpoint
+        o[4] = wob_set[b] / wn
+        o[5] = last[b, BIT_SPEED] / sn
+        o[6] = last[b, TOB] / tn
+        o[7] = last[b, WOB] / wn
+        o[8] = stats[b, ST_MEAN + 0] / sn
+        o[9] = stats[b, ST_STD + 0] / sn
+        o[10] = stats[b, ST_MEAN + 2] / tn
+        o[11] = stats[b, ST_STD + 2] / tn
+    else:
+        n0 = 0.0
+        n1 = 0.0
+        n2 = 0.0
+        if pp[P_NOISE] > 0.0:
+            k = noise_pos[b]
+            n0 = noise[b, k, 0]
+            n1 = noise[b, k, 1]
+            n2 = noise[b, k, 2]
+            noise_pos[b] = k + 1
+        o[0] = last[b, SURF_SPEED] / sn + pp[P_NOISE] * n0
+        o[1] = last[b, SURF_TORQUE] / tn + pp[P_NOISE] * n1
+        o[2] = last[b, HOOK] / h0 + pp[P_NOISE] * 0.01 * n2
+        o[3] = setpoint
+        o[4] = wob_set[b] / wn
+        o[5] = stats[b, ST_MEAN + 1] / sn
+        o[6] = stats[b, ST_STD + 1] / sn
+        o[7] = stats[b, ST_MEAN + 2] / tn
+        o[8] = stats[b, ST_STD + 2] / tn
+        if pp[P_TEL_PERIOD] > 0.0:
+            o[9] = tel_value[b] / sn
+            o[10] = (time_s - tel_sent[b]) / pp[P_TEL_PERIOD]
+    for j in range(o.shape[0]):
+        v = o[j]
+        if not math.isfinite(v):
+            v = 0.0
+        o[j] = min(max(v, obs_low[j]), obs_high[j])
+    # ------------------------------------------------ info
+    bit_mean = stats[b, ST_MEAN + 0]
+    t_mean = stats[b, ST_MEAN + 2]
+    inf_ = info[b]
+    inf_[I_R_SS] = r_ss
+    inf_[I_R_ROP] = r_rop
+    inf_[I_R_TQ] = r_tq
+    inf_[I_R_ACT] = r_act
+    inf_[I_SSI] = (stats[b, ST_HIGH] - stats[b, ST_LOW]) / (2.0 * bit_mean) if bit_mean > 0 else math.inf
+    inf_[I_STICK] = stats[b, ST_STUCK]
+    inf_[I_BIT_SPEED] = last[b, BIT_SPEED]
+    inf_[I_SURF_SPEED] = last[b, SURF_SPEED]
+    inf_[I_SURF_TORQUE] = last[b, SURF_TORQUE]
+    inf_[I_TQ_FLUCT] = (stats[b, ST_HIGH + 2] - stats[b, ST_LOW + 2]) / (2.0 * abs(t_mean)) if t_mean != 0 else math.inf
+    inf_[I_MOTOR] = last[b, MOTOR]
+    inf_[I_HOOK] = last[b, HOOK]
+    inf_[I_TOB] = last[b, TOB]
+    inf_[I_WOB] = last[b, WOB]
+    inf_[I_ROP] = last[b, ROP] * 3600.0
+    inf_[I_LATERAL] = last[b, LATERAL]
+    inf_[I_SPEED_SET] = speed_set[b]
+    inf_[I_WOB_SET] = wob_set[b]
+    inf_[I_TORQUE_CMD] = torque_cmd[b]
+    inf_[I_TIME] = time_s
+    inf_[I_MSE] = mse
+    inf_[I_TWIST_OFF] = 1.0 if twist_off else 0.0
+
+
+@njit(cache=True)
+def post_process(rows, rec, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats, last,
+                 speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos,
+                 tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward, terminated, info):
+    """Post-process rows ``rows`` (int64) of the batch after an env step (is_reset False: the
+    samples rec[first:first + count, row]) or a reset (is_reset True: the one sample
+    rec[first, row]); everything per row is updated in place (see the module docstring)."""
+    for r in range(rows.shape[0]):
+        _post_row(rows[r], rec, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats,
+                  last, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos,
+                  tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward, terminated, info)
+
+
+@njit(cache=True, parallel=True)
+def post_process_parallel(rows, rec, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats,
+                          last, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos,
+                          tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward,
+                          terminated, info):
+    """:func:`post_process` with the rows spread over Numba's threads (same results)."""
+    for r in prange(rows.shape[0]):
+        _post_row(rows[r], rec, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats,
+                  last, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos,
+                  tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward, terminated, info)
