@@ -67,7 +67,8 @@ def _register_envs() -> None:
         from gymnasium.envs.registration import register, registry
     except ImportError:  # pragma: no cover - gymnasium is a core dependency
         return
-    common = {"entry_point": "drill_env.envs:StickSlipEnv", "max_episode_steps": 600}
+    common = {"entry_point": "drill_env.envs:StickSlipEnv", "vector_entry_point": "drill_env.envs:StickSlipVectorEnv",
+              "max_episode_steps": 600}
     ids = {
         "DrillEnv/StickSlip-v0": {},
         "DrillEnv/StickSlipTorque-v0": {"control_mode": "torque"},
