@@ -367,6 +367,26 @@ def make_env(env_id: str, gym_packages: Sequence[str] = (), **kwargs):
     return gym.make(env_id, **kwargs)
 
 
+def make_native_vec_env(env_id: str, n_envs: int, seed: int, env_kwargs: Mapping, gym_packages: Sequence[str] = (),
+                        monitor_file: str | None = None):
+    """SB3 VecEnv of ``n_envs`` training envs as the id's native vector env (one batch), with
+    VecMonitor episode statistics and SB3 seeding (sub-env i gets seed + i)."""
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    import drill_env  # noqa: F401  (registers the DrillEnv/* ids)
+    from drill_env.envs.sb3 import SB3VecEnvAdapter
+
+    for package in gym_packages:
+        importlib.import_module(package)
+    venv = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point",
+                        autoreset_mode="same-step", **dict(env_kwargs))
+    keys = _callbacks_module()[1].KEYS  # the info entries the logger reads
+    env = VecMonitor(SB3VecEnvAdapter(venv, info_keys=keys), filename=monitor_file)
+    env.seed(seed)
+    return env
+
+
 def _positive_int(name: str, value) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or value != int(value) or int(value) < 1:
         raise ValueError(f"{name} must be a positive integer, got {value!r}")
@@ -485,7 +505,10 @@ def train(
     device : str
         Torch device ("cpu", "cuda", "auto").  Small MLPs train fastest on the CPU.
     vec_env : str
-        "dummy" (DummyVecEnv, one process) or "subproc" (SubprocVecEnv).
+        "dummy" (DummyVecEnv of single envs, one process), "subproc" (SubprocVecEnv) or
+        "native" (the id's native vector env, ``gym.make_vec(..., "vector_entry_point")``,
+        through :class:`drill_env.envs.sb3.SB3VecEnvAdapter`: all training envs in one batch,
+        same seeds and episodes as "dummy").
     env_kwargs : mapping or list of "key=value", optional
         ``gym.make`` keyword arguments, merged over the entry's ``env_kwargs``.
     hyperparams_file : path, optional
@@ -509,8 +532,13 @@ def train(
     algo = str(algo).lower()
     cls = algo_class(algo)
     check_env_id(env_id, gym_packages)
-    if vec_env not in ("dummy", "subproc"):
-        raise ValueError(f"vec_env must be 'dummy' or 'subproc', got {vec_env!r}")
+    if vec_env not in ("dummy", "subproc", "native"):
+        raise ValueError(f"vec_env must be 'dummy', 'subproc' or 'native', got {vec_env!r}")
+    if vec_env == "native":
+        import gymnasium as gym
+
+        if gym.spec(env_id).vector_entry_point is None:
+            raise ValueError(f"vec_env 'native' needs an env id with a vector_entry_point; {env_id} has none")
     if isinstance(seed, bool) or not isinstance(seed, int):
         raise ValueError(f"seed must be an integer, got {seed!r}")
     if eval_freq and eval_freq > 0:
@@ -619,12 +647,18 @@ def train(
     vec_cls = SubprocVecEnv if vec_env == "subproc" else DummyVecEnv
     env = eval_env = None
     try:
-        env = make_vec_env(factory, n_envs=n_envs_, seed=seed, env_kwargs=make_kwargs, vec_env_cls=vec_cls,
-                           monitor_dir=str(run_dir))
+        if vec_env == "native":
+            env = make_native_vec_env(env_id, n_envs_, seed, make_kwargs, gym_packages,
+                                      monitor_file=str(run_dir / "monitor.csv"))
+        else:
+            env = make_vec_env(factory, n_envs=n_envs_, seed=seed, env_kwargs=make_kwargs, vec_env_cls=vec_cls,
+                               monitor_dir=str(run_dir))
         if normalize is not None:
             env = VecNormalize(env, **normalize)
         model, callbacks, eval_env = _build(cls, policy, env, factory, make_kwargs, normalize, algo_kwargs, run_dir,
-                                            n_envs_, seed, device, verbose, eval_freq, eval_episodes, save_freq)
+                                            n_envs_, seed, device, verbose, eval_freq, eval_episodes, save_freq,
+                                            native=env_id if vec_env == "native" else None,
+                                            gym_packages=gym_packages)
     except BaseException:
         # nothing was trained: leave no half-made run folder behind
         for e in (env, eval_env):
@@ -673,7 +707,7 @@ def train(
 
 
 def _build(cls, policy, env, factory, make_kwargs, normalize, algo_kwargs, run_dir, n_envs_, seed, device,
-           verbose, eval_freq, eval_episodes, save_freq):
+           verbose, eval_freq, eval_episodes, save_freq, native=None, gym_packages=()):
     """The model and its callbacks (EvalCallback on a separate env, CheckpointCallback, info logger)."""
     from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
     from stable_baselines3.common.env_util import make_vec_env
@@ -688,7 +722,10 @@ def _build(cls, policy, env, factory, make_kwargs, normalize, algo_kwargs, run_d
                                             save_vecnormalize=True, verbose=0))
     eval_env = None
     if eval_freq and eval_freq > 0:
-        eval_env = make_vec_env(factory, n_envs=1, seed=seed + 10_000, env_kwargs=make_kwargs)
+        if native is not None:  # the same wrapper chain as the training env (VecNormalize syncing)
+            eval_env = make_native_vec_env(native, 1, seed + 10_000, make_kwargs, gym_packages)
+        else:
+            eval_env = make_vec_env(factory, n_envs=1, seed=seed + 10_000, env_kwargs=make_kwargs)
         if normalize is not None:
             # statistics copied from the training env before each evaluation (EvalCallback syncs
             # VecNormalize envs); no update, raw rewards for the score
@@ -735,7 +772,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--eval-episodes", type=int, default=5)
     p.add_argument("--save-freq", type=int, default=50_000, help="checkpoint every F env steps (<= 0: never)")
     p.add_argument("-f", "--log-folder", default="logs")
-    p.add_argument("--vec-env", choices=("dummy", "subproc"), default="dummy")
+    p.add_argument("--vec-env", choices=("dummy", "subproc", "native"), default="dummy",
+                   help="training envs: DummyVecEnv, SubprocVecEnv, or the id's native vector env (one batch)")
     p.add_argument("--device", default="cpu", help="torch device: cpu, cuda, auto")
     p.add_argument("--num-threads", type=int, default=1,
                    help="torch threads during training (0: torch's own choice); 1 is fastest for small MLPs")

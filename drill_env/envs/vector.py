@@ -191,8 +191,10 @@ class StickSlipVectorEnv(ParamsView, VectorEnv):
         infos = self._infos(after_reset=after_reset)
         if final is not None:
             final_obs, final_info, mask = final
-            infos["final_obs"] = np.array([final_obs[i] if mask[i] else None for i in range(self.num_envs)],
-                                          dtype=object)
+            per_env = np.empty(self.num_envs, dtype=object)  # None where the episode goes on
+            for i in np.flatnonzero(mask):
+                per_env[i] = final_obs[i]
+            infos["final_obs"] = per_env
             infos["_final_obs"] = mask
             infos["final_info"] = final_info
             infos["_final_info"] = mask
