@@ -105,21 +105,23 @@ def _row_scatter(ptr, idx, val, row, s, F, w):
 @njit(cache=True, fastmath=True, inline="always")
 def _contract(pairs, ents, ew, t, A, a0, C, c0, F, outer, w):
     """F[i, :w] -= sum_(j,k) T[i, j, k] A[a0 + j, :w] C[c0 + k, :w] for tensor t of the pool
-    (:func:`pack_tensors`)."""
+    (:func:`pack_tensors`; entries pair-major, so each pair's product is formed once, in the
+    scratch row ``outer`` (>= w), and applied to all its rows)."""
     pr0 = pairs[t, 0]
-    pr1 = pairs[t + 1, 0]
-    for p in range(pr0, pr1):
+    e = ents[t, 0]
+    e1 = ents[t + 1, 0]
+    for p in range(pr0, pairs[t + 1, 0]):
         j = a0 + pairs[p, 1]
         k = c0 + pairs[p, 2]
+        for b in range(w):
+            outer[b] = A[j, b] * C[k, b]
         q = p - pr0
-        for b in range(w):
-            outer[q, b] = A[j, b] * C[k, b]
-    for e in range(ents[t, 0], ents[t + 1, 0]):
-        i = ents[e, 1]
-        q = ents[e, 2]
-        v = ew[e]
-        for b in range(w):
-            F[i, b] -= v * outer[q, b]
+        while e < e1 and ents[e, 2] == q:
+            i = ents[e, 1]
+            v = ew[e]
+            for b in range(w):
+                F[i, b] -= v * outer[b]
+            e += 1
 
 
 # ----------------------------------------------------------------- one tile
@@ -213,7 +215,7 @@ def _tile_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, lam, ptr, id
 
 @njit(cache=True, fastmath=True)
 def _tile_record(X, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, val, row0, n_nodes, fl,
-                 rec, k_rec, rows, t0, rec_modal, alive, s1, s2, s3, s4, s5):
+                 rec, k_rec, rows, t0, rec_modal, alive, s1, s2, s3, s4, s5, lat_v, lat_w, lat2):
     """Write the signals of the tile's nb real strings into rec[k_rec, row]; mark non-finite
     ones dead (their later records are NaN)."""
     rd = row0[M_READ]
@@ -222,6 +224,13 @@ def _tile_record(X, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, va
     _row_dot(ptr, idx, val, rd + R_TOP_PHI, X, m, s3, w)
     _row_dot(ptr, idx, val, rd + R_TORQUE, X, 0, s4, w)
     _row_dot(ptr, idx, val, rd + R_HOOK, X, 0, s5, w)
+    for b in range(w):
+        lat2[b] = 0.0
+    for node in range(n_nodes):  # largest lateral displacement (squared) over the nodes
+        _row_dot(ptr, idx, val, row0[M_PV] + node, X, 0, lat_v, w)
+        _row_dot(ptr, idx, val, row0[M_PW] + node, X, 0, lat_w, w)
+        for b in range(w):
+            lat2[b] = max(lat2[b], lat_v[b] * lat_v[b] + lat_w[b] * lat_w[b])
     for b in range(nb):
         row = rows[t0 + b]
         out = rec[k_rec, row]
@@ -247,13 +256,7 @@ def _tile_record(X, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, va
         if fl[F_TOP_DRIVE]:
             mt = motor_torque_law(top_speed, ig[b], sp[b], tq[b], torque_mode,
                                   sct[S_KP, b], sct[S_KI, b], sct[S_TMAX, b], sct[S_WMAX, b])
-        lateral = 0.0
-        for node in range(n_nodes):
-            v = _row_dot_one(ptr, idx, val, row0[M_PV] + node, X, 0, b)
-            u = _row_dot_one(ptr, idx, val, row0[M_PW] + node, X, 0, b)
-            r2 = v * v + u * u
-            if r2 > lateral:
-                lateral = r2
+        lateral = lat2[b]
         out[0] = top_speed
         out[1] = s4[b]
         out[2] = mt
@@ -281,15 +284,12 @@ def _run_tile(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, t
     w = literally(width)
     m = lam.shape[0]
     m2 = 2 * m
-    n_pairs_max = 1
-    for t in range(3):
-        n_pairs_max = max(n_pairs_max, pairs[t + 1, 0] - pairs[t, 0])
     Xt = np.empty((m2, w))
     A = np.empty((m2, w))
     U0 = np.empty((m, w))
     U1 = np.empty((m, w))
     rhs = np.empty((m, w))
-    outer = np.empty((n_pairs_max, w))
+    outer = np.empty(w)
     s1 = np.empty(w)
     s2 = np.empty(w)
     s3 = np.empty(w)
@@ -297,6 +297,9 @@ def _run_tile(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, t
     s5 = np.empty(w)
     motor = np.empty(w)
     top = np.empty(w)
+    lat_v = np.empty(w)
+    lat_w = np.empty(w)
+    lat2 = np.empty(w)
     sct = np.empty((N_SCALARS, w))
     fr = np.empty(w)
     ig = np.empty(w)
@@ -323,7 +326,7 @@ def _run_tile(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, t
     for step in range(n_steps + 1):
         if record_every > 0 and step % record_every == 0 and k_rec < n_rec_max:
             _tile_record(Xt, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, val, row0, clearance.shape[0],
-                         fl, rec_signals, k_rec, rows, t0, rec_modal, alive, s1, s2, s3, s4, s5)
+                         fl, rec_signals, k_rec, rows, t0, rec_modal, alive, s1, s2, s3, s4, s5, lat_v, lat_w, lat2)
             k_rec += 1
             for b in range(nb):
                 if not alive[b] and dead_at[b] == 0:

@@ -45,7 +45,26 @@ N_INFO = len(INFO_KEYS)
 STICK_THRESHOLD = STICK_THRESHOLD_RAD_S
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=True)
+def _window_stats(x, n, threshold):
+    """(mean, mean of squares, max, min, fraction below threshold in magnitude) of x[:n]
+    (finite samples only: the window never holds a non-finite one).  One SIMD pass."""
+    acc = 0.0
+    acc2 = 0.0
+    hi = x[0]
+    lo = x[0]
+    stuck = 0
+    for k in range(n):
+        v = x[k]
+        acc += v
+        acc2 += v * v
+        hi = max(hi, v)
+        lo = min(lo, v)
+        stuck += abs(v) < threshold
+    return acc / n, acc2 / n, hi, lo, stuck / n
+
+
+@njit(cache=True)
 def _post_row(b, rec, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats, last,
               speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos,
               tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward, terminated, info):
@@ -73,26 +92,14 @@ def _post_row(b, rec, first, count, is_reset, a_clip, prev_action, hist, hist_po
     # ------------------------------------------------ window statistics
     n = hist_count[b]
     if n > 0:
-        stuck = 0
         for c in range(3):
-            acc = 0.0
-            acc2 = 0.0
-            hi = -math.inf
-            lo = math.inf
-            for k in range(n):
-                x = hist[b, c, k]
-                acc += x
-                acc2 += x * x
-                hi = max(hi, x)
-                lo = min(lo, x)
-                if c == 0 and abs(x) < pp[P_STICK]:
-                    stuck += 1
-            mean = acc / n
+            mean, mean2, hi, lo, stuck = _window_stats(hist[b, c], n, pp[P_STICK])
             stats[b, ST_MEAN + c] = mean
-            stats[b, ST_STD + c] = math.sqrt(max(acc2 / n - mean * mean, 0.0))
+            stats[b, ST_STD + c] = math.sqrt(max(mean2 - mean * mean, 0.0))
             stats[b, ST_HIGH + c] = hi
             stats[b, ST_LOW + c] = lo
-        stats[b, ST_STUCK] = stuck / n
+            if c == 0:
+                stats[b, ST_STUCK] = stuck
     # ------------------------------------------------ reward, termination, telemetry
     time_s = steps[b] * pp[P_CONTROL_DT]
     r_ss = 0.0

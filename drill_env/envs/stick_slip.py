@@ -201,7 +201,12 @@ class StickSlipEnv(ParamsView, gym.Env):
     import gymnasium as gym
     import drill_env  # registers the ids
     env = gym.make("DrillEnv/StickSlip-v0")
+    envs = gym.make_vec("DrillEnv/StickSlip-v0", num_envs=256, vectorization_mode="vector_entry_point")
     ```
+
+    The env is a batch of one of :class:`~drill_env.envs.batch.StickSlipBatch`; its native
+    vector env, :class:`~drill_env.envs.StickSlipVectorEnv`, is the same batch with
+    ``num_envs`` rows (same results sub-env by sub-env).
 
     ## Version History
     * v0: initial version.
