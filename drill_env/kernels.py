@@ -50,10 +50,12 @@ T_N, T_H, T_T = range(3)
 WIDE = 64  # strings per tile in large batches (the tile loops run over the strings, SIMD)
 NARROW = 8  # strings per tile for the rest of a batch
 TILE = WIDE
+# LLVM fast-math without "no NaNs / no infinities": the kernels must see a diverging string
+FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 
 # ----------------------------------------------------------------- sparse helpers
-@njit(cache=True, fastmath=True, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _csc_add(ptr, idx, val, c0, n_cols, X, x0, Y, y0, sign, w):
     """Y[y0 + i, :w] += sign * sum_k A[i, k] X[x0 + k, :w] for the column-stored pool matrix A
     starting at column c0 (columns outer: consecutive updates hit different rows)."""
@@ -65,7 +67,7 @@ def _csc_add(ptr, idx, val, c0, n_cols, X, x0, Y, y0, sign, w):
                 Y[i, b] += v * X[x0 + k, b]
 
 
-@njit(cache=True, fastmath=True, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _row_dot(ptr, idx, val, row, X, x0, out, w):
     """out[:w] = sum_k A[row, k] X[x0 + k, :w] (one row of a row-stored pool matrix)."""
     if w == 1:
@@ -83,7 +85,7 @@ def _row_dot(ptr, idx, val, row, X, x0, out, w):
             out[b] += v * X[c, b]
 
 
-@njit(cache=True, fastmath=True, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _row_dot_one(ptr, idx, val, row, X, x0, b):
     """sum_k A[row, k] X[x0 + k, b] for one string b."""
     acc = 0.0
@@ -92,7 +94,7 @@ def _row_dot_one(ptr, idx, val, row, X, x0, b):
     return acc
 
 
-@njit(cache=True, fastmath=True, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _row_scatter(ptr, idx, val, row, s, F, w):
     """F[i, :w] += A[row, i] s[:w] (a row of a row-stored pool matrix used as a force column)."""
     for e in range(ptr[row], ptr[row + 1]):
@@ -102,7 +104,7 @@ def _row_scatter(ptr, idx, val, row, s, F, w):
             F[i, b] += v * s[b]
 
 
-@njit(cache=True, fastmath=True, inline="always")
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _contract(pairs, ents, ew, t, A, a0, C, c0, F, outer, w):
     """F[i, :w] -= sum_(j,k) T[i, j, k] A[a0 + j, :w] C[c0 + k, :w] for tensor t of the pool
     (:func:`pack_tensors`; entries pair-major, so each pair's product is formed once, in the
@@ -125,7 +127,7 @@ def _contract(pairs, ents, ew, t, A, a0, C, c0, F, outer, w):
 
 
 # ----------------------------------------------------------------- one tile
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=FASTMATH)
 def _tile_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, lam, ptr, idx, val, row0,
                  pairs, ents, ew, clearance, radius, const_force, fl, f, rhs, outer, s1, s2, s3, motor, top):
     """Modal force n(X) of a tile of width w into f (m, w); motor torque and top speed into
@@ -213,7 +215,7 @@ def _tile_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, lam, ptr, id
         _contract(pairs, ents, ew, T_T, rhs, 0, X, 0, f, outer, w)
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=FASTMATH)
 def _tile_record(X, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, val, row0, n_nodes, fl,
                  rec, k_rec, rows, t0, rec_modal, alive, s1, s2, s3, s4, s5, lat_v, lat_w, lat2):
     """Write the signals of the tile's nb real strings into rec[k_rec, row]; mark non-finite
@@ -226,6 +228,13 @@ def _tile_record(X, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, va
     _row_dot(ptr, idx, val, rd + R_HOOK, X, 0, s5, w)
     for b in range(w):
         lat2[b] = 0.0
+        lat_v[b] = 0.0
+    for i in range(2 * m):  # a sum over the state is finite only if every entry is
+        for b in range(w):
+            lat_v[b] += X[i, b]
+    for b in range(nb):
+        if not math.isfinite(lat_v[b]):
+            alive[b] = False
     for node in range(n_nodes):  # largest lateral displacement (squared) over the nodes
         _row_dot(ptr, idx, val, row0[M_PV] + node, X, 0, lat_v, w)
         _row_dot(ptr, idx, val, row0[M_PW] + node, X, 0, lat_w, w)
@@ -270,11 +279,11 @@ def _tile_record(X, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, va
         if rec_modal.shape[0] > 0:
             for i in range(m):
                 rec_modal[k_rec, row, i] = X[i, b]
-        if not math.isfinite(out[9]) or not math.isfinite(X[0, b]):
+        if not math.isfinite(out[9]):
             alive[b] = False
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=FASTMATH)
 def _run_tile(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, t0, nb,
               n_steps, record_every, rec_signals, rec_modal,
               lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc, fl):

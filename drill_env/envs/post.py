@@ -15,7 +15,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from ..kernels import N_SIGNALS
+from ..kernels import FASTMATH, N_SIGNALS
 from ..metrics import STICK_THRESHOLD_RAD_S, teale_mse
 
 # signal columns of the kernel record (drill_env.dynamics.SIGNALS)
@@ -45,7 +45,7 @@ N_INFO = len(INFO_KEYS)
 STICK_THRESHOLD = STICK_THRESHOLD_RAD_S
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=FASTMATH)
 def _window_stats(x, n, threshold):
     """(mean, mean of squares, max, min, fraction below threshold in magnitude) of x[:n]
     (finite samples only: the window never holds a non-finite one).  One SIMD pass."""

@@ -57,6 +57,7 @@ class SB3VecEnvAdapter(VecEnv):
         self.vector_env = vector_env
         self.info_keys = None if info_keys is None else tuple(info_keys)
         self.render_mode = None
+        self.spec = getattr(vector_env, "spec", None)  # VecMonitor records spec.id
         self._actions = None
         super().__init__(vector_env.num_envs, vector_env.single_observation_space, vector_env.single_action_space)
 
@@ -115,6 +116,7 @@ class SB3VecEnvAdapter(VecEnv):
             final_obs = infos["final_obs"]
             final = self._unbatch(infos["final_info"])
             for i in ended:
+                self.reset_infos[i] = info_list[i]  # the new episode's reset info (as DummyVecEnv)
                 info = final[i]
                 info["terminal_observation"] = final_obs[i]
                 info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
