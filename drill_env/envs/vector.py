@@ -94,7 +94,6 @@ class StickSlipVectorEnv(ParamsView, VectorEnv):
         self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
         self._started = np.zeros(self.num_envs, dtype=bool)
-        self._truncated = np.zeros(self.num_envs, dtype=bool)
 
     # ------------------------------------------------------------------ properties
     @property
@@ -113,7 +112,7 @@ class StickSlipVectorEnv(ParamsView, VectorEnv):
         (sub-env i gets seed + i, as ``SyncVectorEnv`` of single envs), a list of one seed
         (or None) per sub-env, or None (keep each sub-env's generator; fresh entropy for a
         sub-env that has none yet)."""
-        super().reset(seed=seed if isinstance(seed, (int, np.integer)) else None)
+        super().reset(seed=int(seed) if isinstance(seed, (int, np.integer)) else None)
         options = dict(options or {})
         mask = options.pop("reset_mask", None)
         if mask is None:
@@ -148,7 +147,6 @@ class StickSlipVectorEnv(ParamsView, VectorEnv):
         self._batch.reset_rows(rows, self._rngs, options)
         self._elapsed[rows] = 0
         self._needs_reset[rows] = False
-        self._truncated[rows] = False
         self._started[rows] = True
 
     # ------------------------------------------------------------------ step
@@ -198,7 +196,6 @@ class StickSlipVectorEnv(ParamsView, VectorEnv):
             infos["_final_obs"] = mask
             infos["final_info"] = final_info
             infos["_final_info"] = mask
-        self._truncated = truncated
         return batch.obs.copy(), reward, terminated, truncated, infos
 
     # ------------------------------------------------------------------ info
