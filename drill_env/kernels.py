@@ -386,16 +386,20 @@ def _run_tile(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, t
 
 @njit(cache=True)
 def _tiles(n):
-    """(start, size, width) of the tiles covering n rows: tiles of WIDE strings, the rest in
-    tiles of NARROW, a lone string in a tile of one."""
+    """(start, size, width) of the tiles covering n rows: tiles of WIDE strings; a remainder
+    of at least WIDE / 2 strings in one more (padded) wide tile, a smaller one in tiles of
+    NARROW; a lone string in a tile of one."""
     n_wide = n // WIDE if n >= WIDE else 0
     rest = n - n_wide * WIDE
+    extra_wide = 1 if rest >= WIDE // 2 else 0
+    if extra_wide:
+        rest = 0
     n_narrow = (rest + NARROW - 1) // NARROW if rest > 1 else 0
     n_one = 1 if rest == 1 else 0
-    out = np.empty((n_wide + n_narrow + n_one, 3), dtype=np.int64)
+    out = np.empty((n_wide + extra_wide + n_narrow + n_one, 3), dtype=np.int64)
     k = 0
-    for t in range(n_wide):
-        out[k, 0], out[k, 1], out[k, 2] = t * WIDE, WIDE, WIDE
+    for t in range(n_wide + extra_wide):
+        out[k, 0], out[k, 1], out[k, 2] = t * WIDE, min(WIDE, n - t * WIDE), WIDE
         k += 1
     for t in range(n_narrow):
         start = n_wide * WIDE + t * NARROW
@@ -404,6 +408,17 @@ def _tiles(n):
     if n_one:
         out[k, 0], out[k, 1], out[k, 2] = n - 1, 1, 1
     return out
+
+
+def group_tiles(group_sizes) -> np.ndarray:
+    """Tile table (T, 4) of consecutive row groups: (group, start, size, width), the starts
+    counted in the concatenation of the groups' rows."""
+    table, offset = [], 0
+    for g, n in enumerate(group_sizes):
+        for t0, nb, width in _tiles(int(n)):
+            table.append((g, offset + t0, nb, width))
+        offset += int(n)
+    return np.array(table, dtype=np.int64).reshape(-1, 4)
 
 
 @njit(cache=True)
@@ -461,6 +476,22 @@ def etd2_run_parallel(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, 
         written[k] = _run_one_tile(tiles[k], X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode,
                                    rows, n_steps, record_every, rec_signals, rec_modal, lam, ptr, idx, val, row0,
                                    pairs, ents, ew, clearance, radius, const_force, sc, fl)
+    return written.max() if tiles.shape[0] > 0 else 0
+
+
+@njit(cache=True, parallel=True)
+def etd2_run_groups(ops, tiles, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, n_steps,
+                    record_every, rec_signals, rec_modal, sc):
+    """:func:`etd2_run_parallel` for rows that belong to different string models, in one call:
+    ``ops`` a typed list of each model's operators (lam, ptr, idx, val, row0, pairs, ents,
+    ew, clearance, radius, const_force, fl), ``tiles`` (T, 4) from :func:`group_tiles` over
+    ``rows`` (every group's rows, concatenated).  All tiles of all models share the threads."""
+    written = np.zeros(tiles.shape[0], dtype=np.int64)
+    for k in prange(tiles.shape[0]):
+        op = ops[tiles[k, 0]]
+        written[k] = _run_one_tile(tiles[k, 1:], X, frame, integ, wob_app, speed_set, wob_set, torque_cmd,
+                                   torque_mode, rows, n_steps, record_every, rec_signals, rec_modal, op[0], op[1],
+                                   op[2], op[3], op[4], op[5], op[6], op[7], op[8], op[9], op[10], sc, op[11])
     return written.max() if tiles.shape[0] > 0 else 0
 
 

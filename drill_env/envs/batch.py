@@ -26,7 +26,9 @@ import numpy as np
 
 from ..config import DrillStringConfig
 from ..dynamics import SimulationOptions, StringDynamics
-from ..kernels import N_SCALARS, N_SIGNALS, S_MU
+from numba.typed import List
+
+from ..kernels import N_SCALARS, N_SIGNALS, S_MU, etd2_run_groups, group_tiles
 from ..reduced import PARALLEL_MIN_ROWS, ReducedOrderSimulator
 from . import post
 from .params import RPM, SCENARIO_KEYS, SPEED_NOMINAL_RAD_S, TORQUE_NOMINAL_N_M, WOB_NOMINAL_N, StickSlipParams
@@ -85,6 +87,7 @@ class StickSlipBatch:
         self.sim_index = np.full(B, -1, dtype=np.int64)
         self.simulators: list[ReducedOrderSimulator] = []
         self._groups: list[tuple[ReducedOrderSimulator, np.ndarray]] = []
+        self._all_models = None
         # post-processing state
         self.hist = np.zeros((B, 3, p.n_history))
         self.hist_pos = np.zeros(B, dtype=np.int64)
@@ -163,6 +166,14 @@ class StickSlipBatch:
             rows = np.flatnonzero(self.sim_index == k).astype(np.int64)
             if rows.size:
                 self._groups.append((sim, rows))
+        # a large batch advances every model's rows in one parallel kernel call
+        self._all_models = None
+        if self.n_rows >= PARALLEL_MIN_ROWS:
+            ops = List()
+            for sim, _ in self._groups:
+                ops.append(sim._operators + (sim._flags,))
+            self._all_models = (ops, group_tiles([rows.size for _, rows in self._groups]),
+                                np.ascontiguousarray(np.concatenate([rows for _, rows in self._groups])))
 
     def _advance(self, sim, rows, n_steps, record_every, rec, mode_code):
         return sim.advance(self.modal, self.frame, self.integrator, self.applied_wob, self.speed_set, self.wob_set,
@@ -292,8 +303,14 @@ class StickSlipBatch:
             lo, hi = p.torque_range_n_m
             np.multiply(frac0, hi - lo, out=self.torque_cmd)
             self.torque_cmd += lo
-        for sim, rows in self._groups:
-            self._advance(sim, rows, self.n_substeps, 1, self.rec, self.mode_code)
+        if self._all_models is not None:
+            ops, tiles, model_rows = self._all_models
+            etd2_run_groups(ops, tiles, self.modal, self.frame, self.integrator, self.applied_wob, self.speed_set,
+                            self.wob_set, self.torque_cmd, self.mode_code, model_rows, self.n_substeps, 1, self.rec,
+                            self._no_modal, self.scalars)
+        else:
+            for sim, rows in self._groups:
+                self._advance(sim, rows, self.n_substeps, 1, self.rec, self.mode_code)
         rows = self.all_rows if post_rows is None else post_rows
         self.steps[rows] += 1
         self._refill_noise(rows, rngs)
