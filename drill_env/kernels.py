@@ -47,8 +47,8 @@ N_MATRICES = 9
 R_BIT_PHI, R_BIT_U, R_TOP_PHI, R_TORQUE, R_HOOK = range(5)
 # coupling tensors (KernelOperators.pair0 / entry0 index)
 T_N, T_H, T_T = range(3)
-WIDE = 64  # strings per tile in large batches (the tile loops run over the strings, SIMD)
-NARROW = 8  # strings per tile for the rest of a batch
+WIDE = 64  # strings per tile (the tile loops run over the strings, SIMD)
+LONE_MAX = 3  # a remainder of up to this many strings runs string by string (tiles of one)
 TILE = WIDE
 # LLVM fast-math without "no NaNs / no infinities": the kernels must see a diverging string
 FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
@@ -387,26 +387,19 @@ def _run_tile(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, t
 @njit(cache=True)
 def _tiles(n):
     """(start, size, width) of the tiles covering n rows: tiles of WIDE strings; a remainder
-    of at least WIDE / 2 strings in one more (padded) wide tile, a smaller one in tiles of
-    NARROW; a lone string in a tile of one."""
-    n_wide = n // WIDE if n >= WIDE else 0
+    of up to LONE_MAX strings in tiles of one, a larger one in one more (padded) wide tile."""
+    n_wide = n // WIDE
     rest = n - n_wide * WIDE
-    extra_wide = 1 if rest >= WIDE // 2 else 0
-    if extra_wide:
-        rest = 0
-    n_narrow = (rest + NARROW - 1) // NARROW if rest > 1 else 0
-    n_one = 1 if rest == 1 else 0
-    out = np.empty((n_wide + extra_wide + n_narrow + n_one, 3), dtype=np.int64)
+    n_one = rest if rest <= LONE_MAX else 0
+    extra_wide = 1 if rest > LONE_MAX else 0
+    out = np.empty((n_wide + extra_wide + n_one, 3), dtype=np.int64)
     k = 0
     for t in range(n_wide + extra_wide):
         out[k, 0], out[k, 1], out[k, 2] = t * WIDE, min(WIDE, n - t * WIDE), WIDE
         k += 1
-    for t in range(n_narrow):
-        start = n_wide * WIDE + t * NARROW
-        out[k, 0], out[k, 1], out[k, 2] = start, min(NARROW, n - start), NARROW
+    for t in range(n_one):
+        out[k, 0], out[k, 1], out[k, 2] = n_wide * WIDE + t, 1, 1
         k += 1
-    if n_one:
-        out[k, 0], out[k, 1], out[k, 2] = n - 1, 1, 1
     return out
 
 
@@ -429,10 +422,6 @@ def _run_one_tile(tile, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd
     if width == WIDE:
         return _run_tile(WIDE, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, t0, nb,
                          n_steps, record_every, rec_signals, rec_modal,
-                         lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc, fl)
-    if width == NARROW:
-        return _run_tile(NARROW, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, t0,
-                         nb, n_steps, record_every, rec_signals, rec_modal,
                          lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc, fl)
     return _run_tile(1, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, t0, nb,
                      n_steps, record_every, rec_signals, rec_modal,
@@ -463,6 +452,17 @@ def etd2_run(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mo
                            ew, clearance, radius, const_force, sc, fl)
         written = max(written, wk)
     return written
+
+
+@njit(cache=True)
+def etd2_run_one(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, n_steps, record_every,
+                 rec_signals, rec_modal, lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc,
+                 fl):
+    """:func:`etd2_run` for one row (``rows`` of length 1): only the tile of one is compiled,
+    which keeps a single env's first use short."""
+    return _run_tile(1, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, 0, 1,
+                     n_steps, record_every, rec_signals, rec_modal,
+                     lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc, fl)
 
 
 @njit(cache=True, parallel=True)

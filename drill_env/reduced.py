@@ -257,7 +257,9 @@ class ReducedOrderSimulator:
         :func:`drill_env.kernels.etd2_run`; ``scalars`` (B, N_SCALARS) per row.  Rows are
         advanced tile by tile, over Numba's threads when there are at least
         ``PARALLEL_MIN_ROWS`` of them.  Returns the number of useful records."""
-        kernel = kernels.etd2_run_parallel if rows.shape[0] >= PARALLEL_MIN_ROWS else kernels.etd2_run
+        n = rows.shape[0]
+        kernel = (kernels.etd2_run_one if n == 1 else
+                  kernels.etd2_run_parallel if n >= PARALLEL_MIN_ROWS else kernels.etd2_run)
         return kernel(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, mode_code, rows, n_steps,
                       record_every, rec_signals, rec_modal, *self._operators, scalars, self._flags)
 

@@ -1,7 +1,7 @@
 """The Numba kernel of the reduced-order model (drill_env.kernels) and its packing helpers.
 
 1. batch invariance: a string's trajectory does not depend on the batch around it, on its
-   lane in a tile or on the tile width (64, 8 or a lone string); serial and parallel agree;
+   lane in a tile or on the tile width (64 or a lone string); serial and parallel agree;
 2. row selection: ``rows`` advances exactly those rows, in any order;
 3. per-row scalars: one call with per-row parameters equals one call per parameter set;
 4. divergence: a non-finite string does not contaminate its tile, gets NaN records, and a
@@ -11,11 +11,11 @@
    matrix exponential, and the undamped linear string conserves its energy.
 
 Exactness (measured, and asserted where it holds): the dynamics (modal state, frame angle,
-integrator, applied WOB) are bit for bit the same in every lane of a tile of width 8 or 64,
+integrator, applied WOB) are bit for bit the same in every lane of a wide tile,
 and serial equals parallel bit for bit; the lone-string tile (width 1) differs from them by
 round-off (fastmath), ~1e-16 of each signal's range after 200 steps.  The recorded signals
-are compared to round-off across lanes: the lateral offset of lane 0 of a width-8 tile
-differs from the other lanes' by one ulp (fastmath code generation of the record).
+are compared to round-off across lanes (fast-math code generation of the record may differ
+by an ulp between lanes).
 
 Every expected value is either independent of the kernel (NumPy / SciPy) or a comparison
 between two code paths that must agree.
@@ -39,7 +39,7 @@ RPM = 2.0 * math.pi / 60.0
 SPEED0 = 110.0 * RPM
 WOB0 = 100e3
 N_STEPS = 200  # 4 s at dt = 0.02 s: well into the transient of the top drive
-BATCHES = (1, 5, 8, 9, 63, 64, 65, 130)
+BATCHES = (1, 3, 4, 9, 63, 64, 65, 67, 68, 130)
 B_MAX = max(BATCHES)
 REL = 1e-12  # relative to a channel's range: fastmath rounds the lone-string tile differently
 
@@ -98,10 +98,10 @@ def fresh(sim, batch):
 
 
 def lone_string_rows(batch):
-    """Rows processed in a tile of one: the documented tiling is tiles of WIDE strings, the
-    rest in tiles of NARROW, a rest of exactly one string in a tile of its own."""
+    """Rows processed in tiles of one: the documented tiling is tiles of WIDE strings, a rest
+    of up to LONE_MAX strings string by string, a larger rest in one more (padded) wide tile."""
     rest = batch % kernels.WIDE
-    return {batch - 1} if rest == 1 else set()
+    return set(range(batch - rest, batch)) if rest <= kernels.LONE_MAX else set()
 
 
 def assert_close_per_channel(actual, expected, rel=REL):
@@ -127,14 +127,15 @@ def assert_same_dynamics(got_rm, got_fin, ref_rm, ref_fin, what=""):
 @pytest.fixture(scope="module")
 def references(sim):
     """Per set point i: the string alone (a tile of one, width 1) and the string in lane 1 of
-    a tile of width 8 (a batch of two copies of it): (rec (n, 10), modal (n, m), final state)."""
+    a wide tile (a batch of LONE_MAX + 1 copies of it): (rec (n, 10), modal (n, m), final state)."""
     alone, in_tile = [], []
     for i in range(B_MAX):
         st = fresh(sim, 1)
         _, rec, rm = kernel_run(sim, kernels.etd2_run, st, SPEEDS[i:i + 1], WOBS[i:i + 1])
         alone.append((rec[:, 0].copy(), rm[:, 0].copy(), [a[0].copy() for a in final_arrays(st)]))
-        st = fresh(sim, 2)
-        _, rec, rm = kernel_run(sim, kernels.etd2_run, st, np.repeat(SPEEDS[i], 2), np.repeat(WOBS[i], 2))
+        copies = kernels.LONE_MAX + 1
+        st = fresh(sim, copies)
+        _, rec, rm = kernel_run(sim, kernels.etd2_run, st, np.repeat(SPEEDS[i], copies), np.repeat(WOBS[i], copies))
         assert np.array_equal(rm[:, 0], rm[:, 1])  # two copies of a string move identically
         assert_close_per_channel(rec[:, 0], rec[:, 1])
         in_tile.append((rec[:, 1].copy(), rm[:, 1].copy(), [a[1].copy() for a in final_arrays(st)]))
@@ -179,7 +180,7 @@ def test_trajectory_is_independent_of_batch_and_tile_width(sim, references, batc
         for k in (1, 2, 3):  # frame angle, integrator, applied WOB
             assert fin_s[k][r] == pytest.approx(ref_fin[k], rel=REL, abs=1e-300)
         # ... and bit for bit the dynamics of the same string in a tile of the same code:
-        # widths 8 and 64 (any lane) run the same per-lane arithmetic, a lone string its own
+        # every lane of a wide tile runs the same per-lane arithmetic, a lone string its own
         if r in lone:
             assert np.array_equal(rec_s[:, r], ref_rec), f"row {r}"
             assert_same_dynamics(rm_s[:, r], [a[r] for a in fin_s], ref_rm, ref_fin, f"row {r}")
@@ -334,21 +335,21 @@ def test_per_row_scalars_equal_one_call_per_parameter_set(sim, index, factors):
         rec1, modal1 = sim.run(alone, n, SPEED0, WOB0, record_every=1, record_modal=True, scalars=sc[r])
         assert_close_per_channel(rec[:, r], rec1[:, 0])
         assert_close_per_channel(modal[:, r], modal1[:, 0])
-        # bit for bit the dynamics of the string in a tile of the same width
-        pair = fresh(sim, 2)
-        rec2, modal2 = sim.run(pair, n, SPEED0, WOB0, record_every=1, record_modal=True, scalars=sc[r])
+        # bit for bit the dynamics of the string in the same lane of the same tiling
+        same = fresh(sim, batch)
+        rec2, modal2 = sim.run(same, n, SPEED0, WOB0, record_every=1, record_modal=True, scalars=sc[r])
         assert_same_dynamics(modal[:, r], [getattr(st, k)[r] for k in STATE_NAMES],
-                             modal2[:, 1], [getattr(pair, k)[1] for k in STATE_NAMES], f"row {r}")
-        assert_close_per_channel(rec[:, r], rec2[:, 1])
+                             modal2[:, r], [getattr(same, k)[r] for k in STATE_NAMES], f"row {r}")
+        assert_close_per_channel(rec[:, r], rec2[:, r])
     # the parameter acts: the rows differ by much more than round-off
     top_speed = rec[:, :, 0]
     assert np.max(np.ptp(top_speed, axis=1)) > 1e-3 * np.max(np.abs(top_speed))
     # the row with factor 1 has the default parameters
     k = list(factors).index(1.0)
-    default = fresh(sim, 2)
+    default = fresh(sim, batch)
     rec_d, modal_d = sim.run(default, n, SPEED0, WOB0, record_every=1, record_modal=True)
-    assert np.array_equal(modal[:, k], modal_d[:, 1])
-    assert_close_per_channel(rec[:, k], rec_d[:, 1])
+    assert np.array_equal(modal[:, k], modal_d[:, k])
+    assert_close_per_channel(rec[:, k], rec_d[:, k])
 
 
 def test_row_scalars_broadcast_and_shape_check(sim):
@@ -368,7 +369,7 @@ def test_row_scalars_broadcast_and_shape_check(sim):
 @pytest.mark.parametrize("bad", (0, 2, 4), ids=lambda b: f"bad-row-{b}")
 @pytest.mark.parametrize("kernel", (kernels.etd2_run, kernels.etd2_run_parallel), ids=("serial", "parallel"))
 def test_a_non_finite_row_leaves_its_tile_unaffected(sim, kernel, bad):
-    # a batch of 5 is one tile of 8 (padded with copies of row 4): row `bad` NaN from the start
+    # a batch of 5 is one padded wide tile (copies of row 4 fill it): row `bad` NaN from the start
     batch, n = 5, 100
     speed, wob = SPEEDS[:batch], WOBS[:batch]
     st = fresh(sim, batch)
