@@ -8,6 +8,11 @@ Usage
     python -m training.train --algo sac --env DrillEnv/StickSlipSurface-v0 --n-timesteps 50000 \\
         --hyperparams learning_rate=1.0e-3 "policy_kwargs=dict(net_arch=[128, 128])"
     python -m training.train --algo ppo --env DrillEnv/StickSlip-v0 --env-kwargs randomize=True
+    python -m training.train --algo ppo --env DrillEnv/StickSlip-v0 --vec-env native --n-envs 64
+
+``--vec-env native`` trains on the id's native vector env (all training envs in one batch,
+no sub-env objects; see :class:`drill_env.envs.StickSlipVectorEnv`); with the same seed it
+runs the same episodes as the default ``dummy`` (``DummyVecEnv``).
 
 or from Python::
 
