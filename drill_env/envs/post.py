@@ -27,7 +27,8 @@ SURF_SPEED, SURF_TORQUE, MOTOR, HOOK, BIT_ANGLE, BIT_SPEED, TOB, WOB, ROP, LATER
  P_STICK) = range(19)
 N_PARAMS = 19
 
-# window statistics per row: mean, std, max, min of the three window signals, stick fraction
+# window statistics per row: mean, std, max, min of the three window signals (max and min
+# of the bit speed and the surface torque only), stick fraction of the bit
 (ST_MEAN, ST_STD, ST_HIGH, ST_LOW) = (0, 3, 6, 9)
 ST_STUCK = 12
 N_STATS = 13
@@ -46,22 +47,41 @@ STICK_THRESHOLD = STICK_THRESHOLD_RAD_S
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def _window_stats(x, n, threshold):
-    """(mean, mean of squares, max, min, fraction below threshold in magnitude) of x[:n]
-    (finite samples only: the window never holds a non-finite one).  One SIMD pass."""
+def _sums(x, n, threshold):
+    """(mean, mean of squares, fraction below threshold in magnitude) of x[:n] (SIMD)."""
     acc = 0.0
     acc2 = 0.0
-    hi = x[0]
-    lo = x[0]
-    stuck = 0
+    below = 0.0
     for k in range(n):
         v = x[k]
         acc += v
         acc2 += v * v
-        hi = max(hi, v)
-        lo = min(lo, v)
-        stuck += abs(v) < threshold
-    return acc / n, acc2 / n, hi, lo, stuck / n
+        below += 1.0 if abs(v) < threshold else 0.0
+    return acc / n, acc2 / n, below / n
+
+
+@njit(cache=True)
+def _extremes(x, n):
+    """(max, min) of x[:n] in four interleaved lanes (max/min reductions do not vectorise)."""
+    h0 = h1 = h2 = h3 = x[0]
+    l0 = l1 = l2 = l3 = x[0]
+    k = 0
+    while k + 4 <= n:
+        a, b, c, d = x[k], x[k + 1], x[k + 2], x[k + 3]
+        h0 = a if a > h0 else h0
+        h1 = b if b > h1 else h1
+        h2 = c if c > h2 else h2
+        h3 = d if d > h3 else h3
+        l0 = a if a < l0 else l0
+        l1 = b if b < l1 else l1
+        l2 = c if c < l2 else l2
+        l3 = d if d < l3 else l3
+        k += 4
+    while k < n:
+        h0 = x[k] if x[k] > h0 else h0
+        l0 = x[k] if x[k] < l0 else l0
+        k += 1
+    return max(max(h0, h1), max(h2, h3)), min(min(l0, l1), min(l2, l3))
 
 
 @njit(cache=True)
@@ -93,13 +113,13 @@ def _post_row(b, rec, first, count, is_reset, a_clip, prev_action, hist, hist_po
     n = hist_count[b]
     if n > 0:
         for c in range(3):
-            mean, mean2, hi, lo, stuck = _window_stats(hist[b, c], n, pp[P_STICK])
+            mean, mean2, below = _sums(hist[b, c], n, pp[P_STICK])
             stats[b, ST_MEAN + c] = mean
             stats[b, ST_STD + c] = math.sqrt(max(mean2 - mean * mean, 0.0))
-            stats[b, ST_HIGH + c] = hi
-            stats[b, ST_LOW + c] = lo
             if c == 0:
-                stats[b, ST_STUCK] = stuck
+                stats[b, ST_STUCK] = below
+            if c != 1:  # the extremes of the surface speed are not used
+                stats[b, ST_HIGH + c], stats[b, ST_LOW + c] = _extremes(hist[b, c], n)
     # ------------------------------------------------ reward, termination, telemetry
     time_s = steps[b] * pp[P_CONTROL_DT]
     r_ss = 0.0
