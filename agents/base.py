@@ -29,12 +29,16 @@ OBS_WOB_SET_POINT = 4
 
 def unwrap_env(env):
     """The :class:`drill_env.envs.StickSlipEnv` under Gymnasium wrappers or an SB3 ``DummyVecEnv``
-    (possibly wrapped, e.g. in ``VecNormalize``: its first sub-environment)."""
+    (possibly wrapped, e.g. in ``VecNormalize``: its first sub-environment), or the native
+    :class:`drill_env.envs.StickSlipVectorEnv` (also under SB3's adapter): every sub-env
+    shares its parameters."""
     e = env
     seen = 0
     while hasattr(e, "venv") and seen < 32:  # SB3 VecEnvWrapper chain
         e = e.venv
         seen += 1
+    if hasattr(e, "vector_env"):  # drill_env.envs.sb3.SB3VecEnvAdapter
+        e = e.vector_env
     if hasattr(e, "envs") and len(getattr(e, "envs")) > 0:  # DummyVecEnv
         e = e.envs[0]
     u = getattr(e, "unwrapped", e)
@@ -138,7 +142,7 @@ class Controller:
         self.speed_nom = float(u.speed_scale_rad_s)
         self.torque_nom = float(u.torque_scale_n_m)
         self.wob_nom = float(u.wob_scale_n)
-        self.n_obs = int(u.observation_space.shape[0])
+        self.n_obs = int(getattr(u, "single_observation_space", u.observation_space).shape[-1])
         self._memory = None
 
     # ------------------------------------------------------------ protocol

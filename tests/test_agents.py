@@ -337,3 +337,38 @@ def test_sb3_policy_round_trip(tmp_path):
 
 def test_controller_registry():
     assert set(CONTROLLERS) == {"fixed-speed", "stiff-pi", "soft-speed", "z-torque"}
+
+
+@pytest.mark.parametrize("name, env_id", [("fixed-speed", "DrillEnv/StickSlip-v0"),
+                                          ("soft-speed", "DrillEnv/StickSlipTorque-v0"),
+                                          ("z-torque", "DrillEnv/StickSlipTorque-v0")])
+def test_controllers_drive_the_native_vector_env_as_single_envs(name, env_id):
+    # one controller on N sub-envs (batched predict) acts as N controllers on N single envs,
+    # through the vector env's next-step autoresets
+    from agents import CONTROLLERS
+
+    n, horizon = 3, 5
+    kwargs = dict(initial_state="steady", max_episode_steps=horizon)
+    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+    ctrl = CONTROLLERS[name](venv)
+    singles = [gym.make(env_id, **kwargs) for _ in range(n)]
+    single_ctrls = [CONTROLLERS[name](e) for e in singles]
+    obs, _ = venv.reset(seed=0)
+    single_obs = [e.reset(seed=i)[0] for i, e in enumerate(singles)]
+    start, done = np.ones(n, dtype=bool), np.zeros(n, dtype=bool)
+    compared = 0
+    for _ in range(2 * horizon + 2):
+        actions, _ = ctrl.predict(obs, episode_start=start)
+        for i in range(n):
+            if done[i]:  # the vector env resets this sub-env on this step
+                single_obs[i], _ = singles[i].reset()
+                start[i], done[i] = True, False
+                continue
+            a_i, _ = single_ctrls[i].predict(single_obs[i], episode_start=start[i])
+            np.testing.assert_array_equal(a_i, actions[i])
+            compared += 1
+            single_obs[i], _, term, trunc, _ = singles[i].step(a_i)
+            start[i], done[i] = False, term or trunc
+        obs, _, _, _, _ = venv.step(actions)
+        np.testing.assert_allclose(obs, np.array(single_obs), rtol=1e-6, atol=1e-6)
+    assert compared >= n * 2 * horizon - n
