@@ -345,7 +345,6 @@ def test_controller_registry():
 def test_controllers_drive_the_native_vector_env_as_single_envs(name, env_id):
     # one controller on N sub-envs (batched predict) acts as N controllers on N single envs,
     # through the vector env's next-step autoresets
-    from agents import CONTROLLERS
 
     n, horizon = 3, 5
     kwargs = dict(initial_state="steady", max_episode_steps=horizon)
