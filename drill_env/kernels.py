@@ -104,12 +104,26 @@ def _row_scatter(ptr, idx, val, row, s, F, w):
             F[i, b] += v * s[b]
 
 
-@njit(cache=True, fastmath=FASTMATH, inline="always")
+@njit(cache=True, fastmath=FASTMATH)
 def _contract(pairs, ents, ew, t, A, a0, C, c0, F, outer, w):
     """F[i, :w] -= sum_(j,k) T[i, j, k] A[a0 + j, :w] C[c0 + k, :w] for tensor t of the pool
     (:func:`pack_tensors`; entries pair-major, so each pair's product is formed once, in the
-    scratch row ``outer`` (>= w), and applied to all its rows)."""
+    scratch row ``outer`` (>= w), and applied to all its rows; a lone string uses the
+    dense weight block, ``outer`` then holding every product)."""
+    literally(w)
     pr0 = pairs[t, 0]
+    if w == 1:  # a lone string: every product, then one contiguous dot product per row
+        n_p = pairs[t + 1, 0] - pr0
+        for q in range(n_p):
+            outer[q] = A[a0 + pairs[pr0 + q, 1], 0] * C[c0 + pairs[pr0 + q, 2], 0]
+        d0 = ents[t, 1]
+        for i in range(F.shape[0]):
+            row = d0 + i * n_p
+            acc = 0.0
+            for q in range(n_p):
+                acc += ew[row + q] * outer[q]
+            F[i, 0] -= acc
+        return
     e = ents[t, 0]
     e1 = ents[t + 1, 0]
     for p in range(pr0, pairs[t + 1, 0]):
@@ -132,6 +146,7 @@ def _tile_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, lam, ptr, id
                  pairs, ents, ew, clearance, radius, const_force, fl, f, rhs, outer, s1, s2, s3, motor, top):
     """Modal force n(X) of a tile of width w into f (m, w); motor torque and top speed into
     motor, top.  ``stage`` 0: at the step's start, 1: at its end (frame angle + Omega dt)."""
+    literally(w)  # compiled per tile width: the loops over the strings have a constant length
     m = lam.shape[0]
     rd = row0[M_READ]
     for i in range(m):
@@ -220,6 +235,7 @@ def _tile_record(X, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, va
                  rec, k_rec, rows, t0, rec_modal, alive, s1, s2, s3, s4, s5, lat_v, lat_w, lat2):
     """Write the signals of the tile's nb real strings into rec[k_rec, row]; mark non-finite
     ones dead (their later records are NaN)."""
+    literally(w)
     rd = row0[M_READ]
     _row_dot(ptr, idx, val, rd + R_BIT_PHI, X, 0, s1, w)
     _row_dot(ptr, idx, val, rd + R_BIT_PHI, X, m, s2, w)
@@ -298,7 +314,10 @@ def _run_tile(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, t
     U0 = np.empty((m, w))
     U1 = np.empty((m, w))
     rhs = np.empty((m, w))
-    outer = np.empty(w)
+    n_pairs_max = 1
+    for t in range(3):
+        n_pairs_max = max(n_pairs_max, pairs[t + 1, 0] - pairs[t, 0])
+    outer = np.empty(n_pairs_max if w == 1 else w)
     s1 = np.empty(w)
     s2 = np.empty(w)
     s3 = np.empty(w)
@@ -536,32 +555,44 @@ def pair_compressed(dense: np.ndarray, rel_tol: float = 1e-12):
 
 
 def pack_tensors(compressed):
-    """Pool of pair-compressed tensors [(pairs, weights), ...] for the kernel:
+    """Pool of pair-compressed tensors [(pairs, weights), ...] for the kernel.
+
     ``pairs`` (4 + P, 3) int64: rows 0..3 hold the start of each tensor's pairs (column 0),
-    then one row (tensor, j, k) per pair; ``ents`` (4 + E, 3) int64: rows 0..3 the start of
-    each tensor's entries, then one row (tensor, i, local pair index) per nonzero weight;
-    ``weights`` (4 + E,) float64 aligned with ``ents``."""
+    then one row (tensor, j, k) per pair.  ``ents`` (4 + E, 3) int64 rows of (tensor, i,
+    local pair index), ``weights`` aligned: rows 0..3 a header (column 0: the start of each
+    tensor's entries, row 3 their end; column 1: where in ``weights`` its dense block
+    starts), then every tensor's nonzero weights pair-major (for wide tiles).  After the
+    entries, ``weights`` holds each tensor's weights again as a dense (m, P_t) block, row by
+    row (for a lone string: one contiguous dot product per row)."""
     n_t = len(compressed)
+    head = n_t + 1
     pair_rows, ent_rows, ws = [], [], []
     pair_start, ent_start = [], []
     for t, (pairs, weights) in enumerate(compressed):
-        pair_start.append(len(pair_rows) + n_t + 1)
-        ent_start.append(len(ent_rows) + n_t + 1)
+        pair_start.append(len(pair_rows) + head)
+        ent_start.append(len(ent_rows) + head)
         for p, (j, k) in enumerate(pairs):
             pair_rows.append((t, int(j), int(k)))
         cols_p, rows_i = np.nonzero(weights.T)  # pair-major: consecutive entries update different rows
         for p, i in zip(cols_p, rows_i):
             ent_rows.append((t, int(i), int(p)))
             ws.append(float(weights[i, p]))
-    pair_start.append(len(pair_rows) + n_t + 1)
-    ent_start.append(len(ent_rows) + n_t + 1)
-    head_p = np.zeros((n_t + 1, 3), dtype=np.int64)
+    pair_start.append(len(pair_rows) + head)
+    ent_start.append(len(ent_rows) + head)
+    dense_start, blocks, offset = [], [], head + len(ent_rows)
+    for _, weights in compressed:
+        dense_start.append(offset)
+        blocks.append(np.ascontiguousarray(weights, dtype=float).ravel())
+        offset += weights.size
+    dense_start.append(offset)
+    head_p = np.zeros((head, 3), dtype=np.int64)
     head_p[:, 0] = pair_start
-    head_e = np.zeros((n_t + 1, 3), dtype=np.int64)
+    head_e = np.zeros((head, 3), dtype=np.int64)
     head_e[:, 0] = ent_start
+    head_e[:, 1] = dense_start
     pairs_arr = np.vstack([head_p, np.array(pair_rows, dtype=np.int64).reshape(-1, 3)])
     ents_arr = np.vstack([head_e, np.array(ent_rows, dtype=np.int64).reshape(-1, 3)])
-    w_arr = np.concatenate([np.zeros(n_t + 1), np.array(ws, dtype=float)])
+    w_arr = np.concatenate([np.zeros(head), np.array(ws, dtype=float)] + blocks)
     return np.ascontiguousarray(pairs_arr), np.ascontiguousarray(ents_arr), np.ascontiguousarray(w_arr)
 
 

@@ -572,7 +572,12 @@ def test_pack_tensors_reproduces_the_contractions():
     pairs, ents, weights = kernels.pack_tensors(compressed)
     assert pairs.dtype == ents.dtype == np.int64 and weights.dtype == np.float64
     assert pairs.shape == (4 + len(p_gen) + len(p_sym), 3)
-    assert ents.shape == weights.shape[:1] + (3,)
+    assert ents.shape[1] == 3 and weights.shape[0] >= ents.shape[0]
+    # after the entries, each tensor's weights again as a dense (m, P_t) block (the lone-string path)
+    for t, (p_t, w_t) in enumerate(compressed):
+        block = weights[ents[t, 1]:ents[t + 1, 1]]
+        assert np.array_equal(block.reshape(w_t.shape), w_t)
+    assert ents[3, 1] == weights.shape[0]
     assert pairs[1, 0] == pairs[2, 0]  # the empty tensor
     for _ in range(3):
         a, b = rng.normal(size=m), rng.normal(size=m)
