@@ -3,8 +3,9 @@
     python benchmarks/throughput.py                 # all rows, about 1-2 minutes
     python benchmarks/throughput.py --sizes 1 1024 --seconds 2 --json out.json
 
-Rows (random actions drawn up front, autoreset included: every env runs its 600-step
-episodes and starts new ones):
+Rows (random actions drawn up front; each measurement covers whole 600-step episodes, so the
+resets are included: the default reset state is cached, a randomised one costs its 120 s
+warm-up):
 
 * ``DrillEnv/StickSlip-v0`` single env (``gym.make``: TimeLimit and the passive checks);
 * Gymnasium's ``SyncVectorEnv`` of N single envs;
@@ -34,18 +35,21 @@ import numpy as np
 import drill_env  # noqa: F401  (registers the ids)
 
 ENV_ID = "DrillEnv/StickSlip-v0"
+EPISODE_STEPS = 600  # the registered time limit
 
 
-def _rate(step, n_envs: int, seconds: float, repeats: int) -> float:
-    """Best of ``repeats`` measurements of env steps per second, each ~seconds long."""
+def _rate(step, n_envs: int, seconds: float, repeats: int, chunk: int = EPISODE_STEPS) -> float:
+    """Best of ``repeats`` measurements of env steps per second, each of whole chunks of
+    ``chunk`` steps (default one episode: the resets and their warm-ups are in every
+    measurement, also when all sub-envs end their episodes together) lasting >= seconds."""
     best = 0.0
     for _ in range(repeats):
         n = 0
         t0 = time.perf_counter()
         while True:
-            for _ in range(16):
+            for _ in range(chunk):
                 step()
-            n += 16
+            n += chunk
             dt = time.perf_counter() - t0
             if dt >= seconds:
                 break

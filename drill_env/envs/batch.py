@@ -245,25 +245,17 @@ class StickSlipBatch:
             if p.sensor_noise > 0:
                 self.noise[r] = rng.standard_normal((self.noise.shape[1], 3))
                 self.noise_pos[r] = 0
-        # warm-ups: each new reset state computed once (one kernel call per warm-up length and
-        # string model), cached, and copied to the other rows that asked for it
-        by_call: dict = {}
+        # warm-ups: each new reset state computed once (all string models in one parallel kernel
+        # call for many rows), cached, and copied to the other rows that asked for it
+        by_warm: dict = {}
         for key, (warm, k, todo) in pending.items():
-            by_call.setdefault((warm, k), []).append((key, todo))
-        for (warm, k), items in by_call.items():
-            sim = self.simulators[k]
-            m2 = 2 * sim.n_modes
-            firsts = np.array([todo[0] for _, todo in items], dtype=np.int64)
+            by_warm.setdefault(warm, {}).setdefault(k, []).append((key, todo))
+        for warm, by_model in by_warm.items():
             if warm > 0:
-                self._advance(sim, firsts, warm, 0, self._no_rec, 0.0)
-            for key, todo in items:
-                r0 = todo[0]
-                state = (self.modal[r0, :m2].copy(), self.frame[r0], self.integrator[r0], self.applied_wob[r0])
-                _reset_states[key] = (sim, state)
-                if len(_reset_states) > _RESET_CACHE_SIZE:
-                    _reset_states.popitem(last=False)
-                for r in todo[1:]:
-                    self._write_state(r, sim, state)
+                self._warm_up({k: np.array([todo[0] for _, todo in items], dtype=np.int64)
+                               for k, items in by_model.items()}, warm)
+            for k, items in by_model.items():
+                self._cache_reset_states(self.simulators[k], items)
         if regroup or not self._groups:
             self._rebuild_groups()
         # the first record of each new episode, then its observation and info
@@ -272,6 +264,36 @@ class StickSlipBatch:
             self._advance(self.simulators[k], sel, 0, 1, self.rec, self.mode_code)
         self._post(rows, 0, 1, True)
         return scenarios
+
+    def _warm_up(self, rows_by_model: dict, n_steps: int) -> None:
+        """Advance the given rows (per string model) n_steps in speed mode, unrecorded: one
+        parallel kernel call over every model's tiles for many rows, else one call per model."""
+        total = sum(r.size for r in rows_by_model.values())
+        if total >= PARALLEL_MIN_ROWS and len(rows_by_model) > 1:
+            ops = List()
+            for k in rows_by_model:
+                sim = self.simulators[k]
+                ops.append(sim._operators + (sim._flags,))
+            tiles = group_tiles([r.size for r in rows_by_model.values()])
+            rows = np.ascontiguousarray(np.concatenate(list(rows_by_model.values())))
+            etd2_run_groups(ops, tiles, self.modal, self.frame, self.integrator, self.applied_wob, self.speed_set,
+                            self.wob_set, self.torque_cmd, 0.0, rows, n_steps, 0, self._no_rec, self._no_modal,
+                            self.scalars)
+        else:
+            for k, rows in rows_by_model.items():
+                self._advance(self.simulators[k], rows, n_steps, 0, self._no_rec, 0.0)
+
+    def _cache_reset_states(self, sim, items) -> None:
+        """Cache the reset state of each (key, rows) computed in rows[0], copy it to the others."""
+        m2 = 2 * sim.n_modes
+        for key, todo in items:
+            r0 = todo[0]
+            state = (self.modal[r0, :m2].copy(), self.frame[r0], self.integrator[r0], self.applied_wob[r0])
+            _reset_states[key] = (sim, state)
+            if len(_reset_states) > _RESET_CACHE_SIZE:
+                _reset_states.popitem(last=False)
+            for r in todo[1:]:
+                self._write_state(r, sim, state)
 
     def _write_state(self, r, sim, state) -> None:
         modal, frame, integ, wob = state
