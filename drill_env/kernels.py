@@ -118,10 +118,10 @@ def _contract(pairs, ents, ew, t, A, a0, C, c0, F, outer, w):
             outer[q] = A[a0 + pairs[pr0 + q, 1], 0] * C[c0 + pairs[pr0 + q, 2], 0]
         d0 = ents[t, 1]
         for i in range(F.shape[0]):
-            row = d0 + i * n_p
+            w_row = ew[d0 + i * n_p: d0 + (i + 1) * n_p]  # a view: the dot product vectorises
             acc = 0.0
             for q in range(n_p):
-                acc += ew[row + q] * outer[q]
+                acc += w_row[q] * outer[q]
             F[i, 0] -= acc
         return
     e = ents[t, 0]
