@@ -104,13 +104,12 @@ def _row_scatter(ptr, idx, val, row, s, F, w):
             F[i, b] += v * s[b]
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH, inline="always")
 def _contract(pairs, ents, ew, t, A, a0, C, c0, F, outer, w):
     """F[i, :w] -= sum_(j,k) T[i, j, k] A[a0 + j, :w] C[c0 + k, :w] for tensor t of the pool
     (:func:`pack_tensors`; entries pair-major, so each pair's product is formed once, in the
     scratch row ``outer`` (>= w), and applied to all its rows; a lone string uses the
     dense weight block, ``outer`` then holding every product)."""
-    literally(w)
     pr0 = pairs[t, 0]
     if w == 1:  # a lone string: every product, then one contiguous dot product per row
         n_p = pairs[t + 1, 0] - pr0
