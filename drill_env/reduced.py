@@ -245,6 +245,12 @@ class ReducedOrderSimulator:
                            c(const, dtype=float))
         self._rows_cache = {}
 
+    @property
+    def kernel_operators(self) -> tuple:
+        """The operators and switches of this model as the kernels take them (lam, ptr, idx, val,
+        row0, pairs, ents, weights, clearance, radius, const_force, flags)."""
+        return self._operators + (self._flags,)
+
     def scalar_parameters(self) -> np.ndarray:
         """A copy of the kernel's scalar parameters (N_SCALARS,), indices ``drill_env.kernels.S_*``."""
         return self._scalars.copy()

@@ -52,6 +52,22 @@ def scenario_config(base: DrillStringConfig, pipe_length_m: float | None) -> Dri
     return base.with_changes(segments=segments)
 
 
+def _scale_into(action, low, span, out) -> None:
+    """out = low + (action + 1) / 2 * span, computed in place in ``out``."""
+    np.add(action, 1.0, out=out)
+    out *= 0.5
+    out *= span
+    out += low
+
+
+def _operator_list(simulators) -> List:
+    """Numba typed list of the simulators' kernel operators (for :func:`etd2_run_groups`)."""
+    ops = List()
+    for sim in simulators:
+        ops.append(sim.kernel_operators)
+    return ops
+
+
 class StickSlipBatch:
     """B stick-slip episodes stepped together (see the module docstring).
 
@@ -169,10 +185,8 @@ class StickSlipBatch:
         # a large batch advances every model's rows in one parallel kernel call
         self._all_models = None
         if self.n_rows >= PARALLEL_MIN_ROWS:
-            ops = List()
-            for sim, _ in self._groups:
-                ops.append(sim._operators + (sim._flags,))
-            self._all_models = (ops, group_tiles([rows.size for _, rows in self._groups]),
+            self._all_models = (_operator_list(sim for sim, _ in self._groups),
+                                group_tiles([rows.size for _, rows in self._groups]),
                                 np.ascontiguousarray(np.concatenate([rows for _, rows in self._groups])))
 
     def _advance(self, sim, rows, n_steps, record_every, rec, mode_code):
@@ -270,10 +284,7 @@ class StickSlipBatch:
         parallel kernel call over every model's tiles for many rows, else one call per model."""
         total = sum(r.size for r in rows_by_model.values())
         if total >= PARALLEL_MIN_ROWS and len(rows_by_model) > 1:
-            ops = List()
-            for k in rows_by_model:
-                sim = self.simulators[k]
-                ops.append(sim._operators + (sim._flags,))
+            ops = _operator_list(self.simulators[k] for k in rows_by_model)
             tiles = group_tiles([r.size for r in rows_by_model.values()])
             rows = np.ascontiguousarray(np.concatenate(list(rows_by_model.values())))
             etd2_run_groups(ops, tiles, self.modal, self.frame, self.integrator, self.applied_wob, self.speed_set,
@@ -311,20 +322,16 @@ class StickSlipBatch:
         the vector env leaves out the rows it is about to reset."""
         p = self.params
         np.clip(actions, -1.0, 1.0, out=self.a_clip)
-        frac0 = 0.5 * (self.a_clip[:, 0] + 1.0)
-        frac1 = 0.5 * (self.a_clip[:, 1] + 1.0)
+        # set point = low + (a + 1) / 2 * (high - low), in place (no temporaries per step)
         lo, hi = p.wob_range_n
-        np.multiply(frac1, hi - lo, out=self.wob_set)
-        self.wob_set += lo
+        _scale_into(self.a_clip[:, 1], lo, hi - lo, self.wob_set)
         if p.control_mode == "speed":
             lo, hi = p.rpm_range
-            np.multiply(frac0, (hi - lo) * RPM, out=self.speed_set)
-            self.speed_set += lo * RPM
+            _scale_into(self.a_clip[:, 0], lo * RPM, (hi - lo) * RPM, self.speed_set)
             self.torque_cmd[:] = 0.0
         else:
             lo, hi = p.torque_range_n_m
-            np.multiply(frac0, hi - lo, out=self.torque_cmd)
-            self.torque_cmd += lo
+            _scale_into(self.a_clip[:, 0], lo, hi - lo, self.torque_cmd)
         if self._all_models is not None:
             ops, tiles, model_rows = self._all_models
             etd2_run_groups(ops, tiles, self.modal, self.frame, self.integrator, self.applied_wob, self.speed_set,
