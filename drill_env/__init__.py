@@ -67,12 +67,20 @@ def _register_envs() -> None:
         from gymnasium.envs.registration import register, registry
     except ImportError:  # pragma: no cover - gymnasium is a core dependency
         return
-    common = {"entry_point": "drill_env.envs:StickSlipEnv", "vector_entry_point": "drill_env.envs:StickSlipVectorEnv",
-              "max_episode_steps": 600}
+    # No registered max_episode_steps: an episode is a duration (``episode_s``, 60 s), and the
+    # env truncates itself after episode_s / control_dt_s steps whatever the control period
+    # (a fixed step count would make a 0.02 s loop's episode 12 s).  gym.make(...,
+    # max_episode_steps=N) still adds a TimeLimit of N steps on top.
+    common = {"entry_point": "drill_env.envs:StickSlipEnv", "vector_entry_point": "drill_env.envs:StickSlipVectorEnv"}
+    set_point = {"task": "set-point", "randomize": True}
     ids = {
+        # the ROP task (reward pays for ROP; absolute action ranges)
         "DrillEnv/StickSlip-v0": {},
         "DrillEnv/StickSlipTorque-v0": {"control_mode": "torque"},
         "DrillEnv/StickSlipSurface-v0": {"observe": "surface", "sensor_noise": 0.01},
+        # the set-point task: hold the driller's set points without stick-slip, at drive rate
+        "DrillEnv/SetPoint-v0": dict(set_point),
+        "DrillEnv/SetPointSurface-v0": dict(set_point, observe="surface"),
     }
     for env_id, kwargs in ids.items():
         if env_id not in registry:

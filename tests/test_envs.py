@@ -577,22 +577,36 @@ def test_twist_off_terminates_on_first_step():
     assert terminated is False and info["twist_off"] is False
 
 
-def test_truncation_by_registered_time_limit():
-    env = gym.make("DrillEnv/StickSlip-v0")
-    assert env.spec.max_episode_steps == 600
+@pytest.mark.parametrize("control_dt_s", [0.1, 0.02])
+def test_episode_is_a_duration_whatever_the_control_period(control_dt_s):
+    """An episode is 60 s of drilling at any control period (a fixed registered step count
+    made a 0.02 s loop's episode 12 s); the env truncates itself, and only there."""
+    env = gym.make("DrillEnv/StickSlip-v0", control_dt_s=control_dt_s, initial_state="steady")
+    n = int(round(60.0 / control_dt_s))
+    assert env.unwrapped.max_episode_steps == n
     env.reset(seed=0)
     action = env.unwrapped._action_for(110.0, 100e3)
     truncated_at, terminated_any = [], False
-    for i in range(600):
+    for i in range(n):
         _, _, terminated, truncated, info = env.step(action)
         terminated_any |= terminated
         if truncated:
             truncated_at.append(i)
-    assert truncated_at == [599]
+    assert truncated_at == [n - 1]
     assert not terminated_any
     assert info["time_s"] == pytest.approx(60.0, rel=1e-9)  # 60 s of drilling, as documented
-    # the env itself never truncates
-    assert env.unwrapped.step(action)[3] is False
+    # a step limit given to gym.make still applies on top (TimeLimit)
+    env = gym.make("DrillEnv/StickSlip-v0", control_dt_s=control_dt_s, initial_state="steady", max_episode_steps=3)
+    env.reset(seed=0)
+    assert [env.step(action)[3] for _ in range(3)] == [False, False, True]
+
+
+def test_episode_duration_validated_and_rounded_up():
+    assert StickSlipEnv(episode_s=0.25, control_dt_s=0.1).max_episode_steps == 3
+    assert StickSlipEnv(episode_s=None).max_episode_steps is None
+    for bad in (0.0, -1.0, math.inf, 1e9, 0.01, True):
+        with pytest.raises(ValueError, match="episode_s"):
+            StickSlipEnv(episode_s=bad)
 
 
 # ------------------------------------------------------------------------- 8. spaces

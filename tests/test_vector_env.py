@@ -590,9 +590,9 @@ def test_returned_truncated_not_modified_by_a_masked_reset():
 def test_make_vec_every_id(env_id):
     envs = make_vec(env_id, 2, **STEADY)
     assert isinstance(envs.unwrapped, StickSlipVectorEnv)
-    assert envs.max_episode_steps == 600  # the spec's time limit
+    assert envs.max_episode_steps == 600  # the episode's 60 s at the default control period
     assert envs.spec.id == env_id
-    assert envs.spec.max_episode_steps == 600
+    assert envs.spec.max_episode_steps is None  # a duration, not a registered step count
     expected = {"DrillEnv/StickSlip-v0": ("speed", "full", 0.0), "DrillEnv/StickSlipTorque-v0": ("torque", "full", 0.0),
                 "DrillEnv/StickSlipSurface-v0": ("speed", "surface", 0.01)}[env_id]
     assert (envs.control_mode, envs.observe, envs.sensor_noise) == expected
@@ -967,11 +967,21 @@ def test_time_limit_after_terminations_at_different_steps():
 
 
 def test_no_time_limit():
-    envs = StickSlipVectorEnv(num_envs=2, max_episode_steps=None, **STEADY)
+    envs = StickSlipVectorEnv(num_envs=2, max_episode_steps=None, episode_s=None, **STEADY)
+    assert envs.max_episode_steps is None
     envs.reset(seed=0)
     for a in random_actions(650, 2, seed=0):
         truncated = envs.step(a)[3]
         assert not truncated.any()
+
+
+def test_time_limit_follows_the_control_period():
+    """The default limit is the episode's duration in steps of the control period, as the
+    single env's; an explicit max_episode_steps is a further limit (the smaller wins)."""
+    assert StickSlipVectorEnv(num_envs=2, control_dt_s=0.02, **STEADY).max_episode_steps == 3000
+    assert StickSlipVectorEnv(num_envs=2, episode_s=0.3, **STEADY).max_episode_steps == 3
+    assert StickSlipVectorEnv(num_envs=2, max_episode_steps=9, episode_s=0.3, **STEADY).max_episode_steps == 3
+    assert StickSlipVectorEnv(num_envs=2, max_episode_steps=2, episode_s=0.3, **STEADY).max_episode_steps == 2
 
 
 # ============================================================================ 6. errors

@@ -96,6 +96,8 @@ class StickSlipBatch:
         self.speed_set = np.zeros(B)
         self.wob_set = np.zeros(B)
         self.torque_cmd = np.zeros(B)
+        self.target_speed = np.ones(B)  # the driller's set points (set-point task; rad/s, N)
+        self.target_wob = np.ones(B)
         self.scalars = np.zeros((B, N_SCALARS))
         self.rec = np.zeros((self.n_substeps + 1, B, N_SIGNALS))
         self._no_rec = np.zeros((0, B, N_SIGNALS))
@@ -153,6 +155,14 @@ class StickSlipBatch:
         pp[post.P_SIM_DT] = p.sim_dt_s
         pp[post.P_BIT_AREA] = math.pi / 4.0 * p.config.bit.bit_diameter_m ** 2
         pp[post.P_STICK] = post.STICK_THRESHOLD
+        pp[post.P_SET_POINT_TASK] = 1.0 if p.set_point_task else 0.0
+        pp[post.P_W_TRACK] = p.reward_tracking
+        pp[post.P_TOLERANCE] = p.speed_tolerance_rpm * RPM
+        pp[post.P_W_WOB] = p.reward_wob
+        pp[post.P_W_TWIST] = p.reward_twist_off
+        pp[post.P_TRIM] = p.wob_trim
+        # steps an episode lasts (for the twist-off penalty): the time limit, else 60 s
+        pp[post.P_EPISODE_STEPS] = p.max_episode_steps or int(math.ceil(60.0 / p.control_dt_s))
         return pp
 
     # ------------------------------------------------------------------ models
@@ -197,7 +207,7 @@ class StickSlipBatch:
         fn = post.post_process_parallel if rows.shape[0] >= PARALLEL_MIN_ROWS else post.post_process
         fn(rows, self.rec, first, count, is_reset, self.a_clip, self.prev_action, self.hist, self.hist_pos,
            self.hist_count, self.stats, self.last, self.speed_set, self.wob_set, self.torque_cmd, self.hook0,
-           self.steps, self.pp, self.noise, self.noise_pos, self.tel_queue, self.tel_head, self.tel_len,
+           self.steps, self.pp, self.noise, self.noise_pos, self.target_speed, self.target_wob, self.tel_queue, self.tel_head, self.tel_len,
            self.tel_value, self.tel_sent, self.obs, self.obs_low, self.obs_high, self.reward, self.terminated,
            self.info)
 
@@ -221,6 +231,7 @@ class StickSlipBatch:
             rng = rngs[r]
             scenario = p.draw_scenario(rng, options)
             initial_state = scenario.pop("initial_state")
+            warmup_s = scenario.pop("warmup_s")
             scenarios.append(scenario)
             sim = self.simulator_of(scenario)
             k = self._model_index(sim)
@@ -235,9 +246,11 @@ class StickSlipBatch:
             wob0 = scenario["wob_n"]
             self.speed_set[r] = speed0
             self.wob_set[r] = wob0
+            self.target_speed[r] = speed0
+            self.target_wob[r] = wob0
             self.torque_cmd[r] = sim.dynamics.initial_torque_n_m(0.0, speed0, wob0)
             self.hook0[r] = sim.dynamics.model.gravity.hook_load_n
-            warm = int(round(p.warmup_s / p.sim_dt_s)) if initial_state == "stick-slip" else 0
+            warm = int(round(warmup_s / p.sim_dt_s)) if initial_state == "stick-slip" else 0
             key = (id(sim), scenario["friction_coefficient"], wob0, speed0, warm)
             cached = _reset_states.get(key)
             if cached is not None and cached[0] is sim:
@@ -248,7 +261,7 @@ class StickSlipBatch:
                 self._write_state(r, sim, (st.modal[0], st.frame_angle_rad[0], st.integrator[0],
                                            st.applied_wob_n[0]))
                 pending.setdefault(key, (warm, k, []))[2].append(r)
-            self.a_clip[r] = p.action_for(scenario["rpm"], wob0, self.torque_cmd[r])
+            self.a_clip[r] = p.action_for(scenario["rpm"], wob0, self.torque_cmd[r])  # holds the set points
             self.hist_pos[r] = 0
             self.hist_count[r] = 0
             self.steps[r] = 0
@@ -323,9 +336,20 @@ class StickSlipBatch:
         p = self.params
         np.clip(actions, -1.0, 1.0, out=self.a_clip)
         # set point = low + (a + 1) / 2 * (high - low), in place (no temporaries per step)
-        lo, hi = p.wob_range_n
-        _scale_into(self.a_clip[:, 1], lo, hi - lo, self.wob_set)
-        if p.control_mode == "speed":
+        if p.set_point_task:
+            # WOB = set point (1 + trim a1); speed command = set point + offset a0 (>= 0)
+            np.multiply(self.a_clip[:, 1], p.wob_trim, out=self.wob_set)
+            self.wob_set += 1.0
+            self.wob_set *= self.target_wob
+        else:
+            lo, hi = p.wob_range_n
+            _scale_into(self.a_clip[:, 1], lo, hi - lo, self.wob_set)
+        if p.control_mode == "speed" and p.set_point_task:
+            np.multiply(self.a_clip[:, 0], p.speed_offset_rpm * RPM, out=self.speed_set)
+            self.speed_set += self.target_speed
+            np.maximum(self.speed_set, 0.0, out=self.speed_set)
+            self.torque_cmd[:] = 0.0
+        elif p.control_mode == "speed":
             lo, hi = p.rpm_range
             _scale_into(self.a_clip[:, 0], lo * RPM, (hi - lo) * RPM, self.speed_set)
             self.torque_cmd[:] = 0.0

@@ -22,6 +22,19 @@ DAMPING_GRID = (0.0025, 0.005, 0.0075, 0.01)
 RPM_RANGE = (80.0, 140.0)
 SCENARIO_KEYS = ("friction_coefficient", "wob_n", "pipe_length_m", "damping_ratio", "rpm")
 
+#: the set-point task (``task="set-point"``): the driller's set points drawn at every reset
+#: (``draw_set_points``) and, with ``randomize=True``, the string and rock drawn too
+SET_POINT_RPM_RANGE = (40.0, 200.0)
+SET_POINT_WOB_RANGE_N = (60e3, 150e3)
+SET_POINT_FRICTION_RANGE = (0.03, 0.06)
+SET_POINT_PIPE_LENGTH_GRID_M = (600.0, 800.0, 1000.0, 1200.0, 1500.0, 2000.0, 2500.0)
+SET_POINT_DAMPING_GRID = (0.0025, 0.005, 0.01, 0.015)
+#: the longest episode and warm-up the parameters accept (s): bounds that keep a reset or an
+#: episode finite in memory and time
+MAX_EPISODE_S = 1e5
+MAX_WARMUP_S = 3600.0
+TASKS = ("rop", "set-point")
+
 
 def _positive(name, value):
     if isinstance(value, bool) or not (isinstance(value, (int, float, np.floating, np.integer))
@@ -53,7 +66,7 @@ class StickSlipParams:
 
     control_mode: str = "speed"
     observe: str = "full"
-    control_dt_s: float = 0.1
+    control_dt_s: float | None = None
     sim_dt_s: float = 0.02
     n_modes: int = 4
     coupling: bool = True
@@ -62,7 +75,7 @@ class StickSlipParams:
     wob_range_n: tuple = (50e3, 150e3)
     torque_range_n_m: tuple = (0.0, 35e3)
     reward_stick_slip: float = 1.0
-    reward_rop: float = 0.5
+    reward_rop: float | None = None
     reward_torque: float = 0.1
     reward_action: float = 0.05
     torque_soft_limit_n_m: float = 15e3
@@ -76,10 +89,43 @@ class StickSlipParams:
     sensor_noise: float = 0.0
     telemetry_period_s: float | None = None
     telemetry_delay_s: float | None = None
+    task: str = "rop"
+    episode_s: float | None = 60.0
+    speed_offset_rpm: float = 40.0
+    wob_trim: float = 0.15
+    draw_set_points: bool | None = None
+    set_point_rpm_range: tuple = SET_POINT_RPM_RANGE
+    set_point_wob_range_n: tuple = SET_POINT_WOB_RANGE_N
+    reward_tracking: float = 1.0
+    speed_tolerance_rpm: float = 2.0
+    reward_wob: float = 0.1
+    reward_twist_off: float = 2.0
+    warmup_jitter_s: float | None = None
     config: DrillStringConfig | None = field(default=None, compare=False)
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass normalisation)
+        if self.task not in TASKS:
+            raise ValueError(f"task must be one of {TASKS}, got {self.task!r}")
+        set_point = self.task == "set-point"
+        # task-dependent defaults: the set-point task acts at drive rate and pays nothing for ROP
+        if self.control_dt_s is None:
+            set_("control_dt_s", 0.02 if set_point else 0.1)
+        if self.reward_rop is None:
+            set_("reward_rop", 0.0 if set_point else 0.5)
+        if self.warmup_jitter_s is None:
+            set_("warmup_jitter_s", 10.0 if set_point else 0.0)
+        _non_negative("warmup_jitter_s", self.warmup_jitter_s)
+        set_("warmup_jitter_s", float(self.warmup_jitter_s))
+        if self.warmup_jitter_s > MAX_WARMUP_S:
+            raise ValueError(f"warmup_jitter_s must be in [0, {MAX_WARMUP_S:g}] s, got {self.warmup_jitter_s!r}")
+        if self.draw_set_points is None:
+            set_("draw_set_points", set_point)
+        if not isinstance(self.draw_set_points, (bool, np.bool_)):
+            raise ValueError(f"draw_set_points must be True or False, got {self.draw_set_points!r}")
+        set_("draw_set_points", bool(self.draw_set_points))
+        if self.draw_set_points and not set_point:
+            raise ValueError("draw_set_points needs task='set-point' (the ROP task draws rpm and WOB with randomize)")
         if self.control_mode not in ("speed", "torque"):
             raise ValueError(f"control_mode must be 'speed' or 'torque', got {self.control_mode!r}")
         if self.observe not in ("full", "surface"):
@@ -105,8 +151,33 @@ class StickSlipParams:
                      "reward_action", "sensor_noise"):
             _non_negative(name, getattr(self, name))
             set_(name, float(getattr(self, name)))
-        set_("coupling", bool(self.coupling))
-        set_("randomize", bool(self.randomize))
+        for name in ("coupling", "randomize"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
+            set_(name, bool(getattr(self, name)))
+        if self.episode_s is not None:
+            _positive("episode_s", self.episode_s)
+            if self.episode_s > MAX_EPISODE_S:
+                raise ValueError(f"episode_s must be <= {MAX_EPISODE_S:g} s (or None: no limit), got {self.episode_s!r}")
+            set_("episode_s", float(self.episode_s))
+            if self.episode_s < self.control_dt_s * (1 - 1e-9):
+                raise ValueError(f"episode_s ({self.episode_s}) must be at least one control period "
+                                 f"(control_dt_s = {self.control_dt_s})")
+        if self.warmup_s > MAX_WARMUP_S:
+            raise ValueError(f"warmup_s must be in [0, {MAX_WARMUP_S:g}] s, got {self.warmup_s!r}")
+        for name in ("reward_tracking", "speed_tolerance_rpm", "reward_wob", "reward_twist_off"):
+            _non_negative(name, getattr(self, name))
+            set_(name, float(getattr(self, name)))
+        _positive("speed_offset_rpm", self.speed_offset_rpm)
+        set_("speed_offset_rpm", float(self.speed_offset_rpm))
+        if isinstance(self.wob_trim, bool) or not (isinstance(self.wob_trim, (int, float, np.floating, np.integer))
+                                                   and 0.0 < self.wob_trim < 1.0):
+            raise ValueError(f"wob_trim must be a fraction in (0, 1), got {self.wob_trim!r}")
+        set_("wob_trim", float(self.wob_trim))
+        set_("set_point_rpm_range", _pair("set_point_rpm_range", self.set_point_rpm_range, 1.0))
+        set_("set_point_wob_range_n", _pair("set_point_wob_range_n", self.set_point_wob_range_n, 1.0))
+        if set_point and self.reward_rop != 0.0:
+            raise ValueError("task='set-point' pays nothing for ROP: reward_rop must be 0 (or None)")
         if self.sensor_noise > 0 and self.observe != "surface":
             raise ValueError("sensor_noise applies to observe='surface' (the rig's sensors); got observe='full'")
         if self.initial_state not in ("steady", "stick-slip"):
@@ -138,13 +209,29 @@ class StickSlipParams:
         return max(1, int(round(self.history_s / self.sim_dt_s)))
 
     @property
+    def max_episode_steps(self) -> int | None:
+        """Env steps per episode: ``episode_s / control_dt_s`` rounded up (None: no limit).
+        The episode is a duration; the step count follows the control period."""
+        if self.episode_s is None:
+            return None
+        return max(1, int(math.ceil(self.episode_s / self.control_dt_s - 1e-9)))
+
+    @property
+    def set_point_task(self) -> bool:
+        return self.task == "set-point"
+
+    @property
     def n_obs(self) -> int:
-        return 12 if self.observe == "full" else (11 if self.telemetry_period_s is not None else 9)
+        n = 12 if self.observe == "full" else (11 if self.telemetry_period_s is not None else 9)
+        return n + (2 if self.set_point_task else 0)
 
     @property
     def weights(self) -> dict:
-        return {"stick_slip": self.reward_stick_slip, "rop": self.reward_rop, "torque": self.reward_torque,
-                "action": self.reward_action}
+        out = {"stick_slip": self.reward_stick_slip, "rop": self.reward_rop, "torque": self.reward_torque,
+               "action": self.reward_action}
+        if self.set_point_task:
+            out.update({"tracking": self.reward_tracking, "wob": self.reward_wob, "twist_off": self.reward_twist_off})
+        return out
 
     @property
     def rop_nominal_m_s(self) -> float:
@@ -155,22 +242,45 @@ class StickSlipParams:
         """(low, high) float32 bounds of the observation vector."""
         # speeds / nominal in [-2, 6], torques / nominal in [-10, 10], hook / nominal in [0, 2],
         # set points in [0, 4], std in [0, 6], telemetry age in [0, 10]
-        if self.n_obs == 12:
+        # (set-point task: the driller's speed and WOB set points appended, in [0, 4])
+        if self.observe == "full":
             low = [-2, -10, 0, -2, 0, -2, -10, 0, -2, 0, -10, 0]
             high = [6, 10, 2, 4, 4, 6, 10, 4, 6, 6, 10, 10]
         else:
-            low = [-2, -10, 0, -2, 0, -2, 0, -10, 0] + ([-2, 0] if self.n_obs == 11 else [])
-            high = [6, 10, 2, 4, 4, 6, 6, 10, 10] + ([6, 10] if self.n_obs == 11 else [])
+            tel = self.telemetry_period_s is not None
+            low = [-2, -10, 0, -2, 0, -2, 0, -10, 0] + ([-2, 0] if tel else [])
+            high = [6, 10, 2, 4, 4, 6, 6, 10, 10] + ([6, 10] if tel else [])
+        if self.set_point_task:
+            low, high = low + [0, 0], high + [4, 4]
         return np.array(low, dtype=np.float32), np.array(high, dtype=np.float32)
 
-    def action_for(self, rpm: float, wob_n: float, torque_n_m: float = 0.0) -> np.ndarray:
-        """The action (clipped to [-1, 1]) that sets these set points: speed set point in rpm
-        (speed mode) or motor torque in N m (torque mode), and WOB in N."""
-        lo, hi = self.rpm_range if self.control_mode == "speed" else self.torque_range_n_m
-        first = rpm if self.control_mode == "speed" else torque_n_m
-        a0 = 2.0 * (first - lo) / (hi - lo) - 1.0
-        a1 = 2.0 * (wob_n - self.wob_range_n[0]) / (self.wob_range_n[1] - self.wob_range_n[0]) - 1.0
-        return np.clip(np.array([a0, a1], dtype=np.float32), -1.0, 1.0)
+    def action_for(self, rpm: float, wob_n: float, torque_n_m: float = 0.0,
+                   set_point_rpm: float | None = None, set_point_wob_n: float | None = None) -> np.ndarray:
+        """The action (clipped to [-1, 1]) that sets these commands: speed command in rpm
+        (speed mode) or motor torque in N m (torque mode), and WOB in N.  In the set-point
+        task the speed command is an offset from ``set_point_rpm`` (+-``speed_offset_rpm``)
+        and the WOB a trim of ``set_point_wob_n`` (+-``wob_trim``); both default to
+        ``rpm`` and ``wob_n`` (the action that holds the set points)."""
+        return np.clip(np.array(self.actions_for(rpm, wob_n, torque_n_m, set_point_rpm, set_point_wob_n),
+                                dtype=np.float32), -1.0, 1.0)
+
+    def actions_for(self, rpm, wob_n, torque_n_m=0.0, set_point_rpm=None, set_point_wob_n=None):
+        """Vectorised :meth:`action_for` without the clip: (a0, a1), arrays of the broadcast shape."""
+        if self.set_point_task:
+            sp_rpm = rpm if set_point_rpm is None else set_point_rpm
+            sp_wob = wob_n if set_point_wob_n is None else set_point_wob_n
+            a0 = ((np.asarray(rpm, dtype=float) - sp_rpm) / self.speed_offset_rpm if self.control_mode == "speed"
+                  else None)
+            a1 = (np.asarray(wob_n, dtype=float) / np.maximum(sp_wob, 1.0) - 1.0) / self.wob_trim
+        else:
+            a0 = (2.0 * (np.asarray(rpm, dtype=float) - self.rpm_range[0]) / (self.rpm_range[1] - self.rpm_range[0])
+                  - 1.0) if self.control_mode == "speed" else None
+            a1 = 2.0 * (np.asarray(wob_n, dtype=float) - self.wob_range_n[0]) / (self.wob_range_n[1]
+                                                                             - self.wob_range_n[0]) - 1.0
+        if self.control_mode == "torque":
+            lo, hi = self.torque_range_n_m
+            a0 = 2.0 * (np.asarray(torque_n_m, dtype=float) - lo) / (hi - lo) - 1.0
+        return np.broadcast_arrays(a0, a1)
 
     def draw_scenario(self, rng: np.random.Generator | None, options: dict | None = None) -> dict:
         """The scenario of one episode: defaults, then (``randomize``) draws from ``rng`` in a
@@ -187,7 +297,16 @@ class StickSlipParams:
             "damping_ratio": self.damping_ratio,
             "rpm": self.initial_rpm,
         }
-        if self.randomize:
+        if self.set_point_task:
+            if self.randomize:
+                scenario["friction_coefficient"] = float(rng.uniform(*SET_POINT_FRICTION_RANGE))
+                grid = SET_POINT_PIPE_LENGTH_GRID_M
+                scenario["pipe_length_m"] = float(grid[rng.integers(len(grid))])
+                scenario["damping_ratio"] = float(SET_POINT_DAMPING_GRID[rng.integers(len(SET_POINT_DAMPING_GRID))])
+            if self.draw_set_points:
+                scenario["rpm"] = float(rng.uniform(*self.set_point_rpm_range))
+                scenario["wob_n"] = float(rng.uniform(*self.set_point_wob_range_n))
+        elif self.randomize:
             scenario["friction_coefficient"] = float(rng.uniform(*FRICTION_RANGE))
             scenario["wob_n"] = float(rng.uniform(*WOB_RANGE_N))
             scenario["pipe_length_m"] = float(PIPE_LENGTH_GRID_M[rng.integers(len(PIPE_LENGTH_GRID_M))])
@@ -202,8 +321,16 @@ class StickSlipParams:
                 if not math.isfinite(value) or value < 0:
                     raise ValueError(f"reset option {key} must be a finite number >= 0, got {options[key]!r}")
                 scenario[key] = value
+        if scenario["pipe_length_m"] <= 0 or scenario["pipe_length_m"] > 20e3:
+            raise ValueError(f"reset option pipe_length_m must be in (0, 20000] m, got {scenario['pipe_length_m']!r}")
+        if self.set_point_task and scenario["rpm"] <= 0:
+            raise ValueError(f"reset option rpm (the speed set point) must be > 0, got {scenario['rpm']!r}")
         if not 0.0 <= scenario["damping_ratio"] < 1.0:
             raise ValueError(f"reset option damping_ratio must be in [0, 1), got {scenario['damping_ratio']!r}")
+        # the warm-up into stick-slip lasts warmup_s plus a random part (the seed sets the
+        # phase of the stick-slip cycle the episode starts in)
+        scenario["warmup_s"] = self.warmup_s + (float(rng.uniform(0.0, self.warmup_jitter_s))
+                                                if self.warmup_jitter_s > 0 and rng is not None else 0.0)
         initial_state = options.get("initial_state", self.initial_state)
         if initial_state not in ("steady", "stick-slip"):
             raise ValueError(f"initial_state must be 'steady' or 'stick-slip', got {initial_state!r}")

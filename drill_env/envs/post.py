@@ -24,8 +24,8 @@ SURF_SPEED, SURF_TORQUE, MOTOR, HOOK, BIT_ANGLE, BIT_SPEED, TOB, WOB, ROP, LATER
 # env constants (indices into the float parameter array)
 (P_W_SS, P_W_ROP, P_W_TQ, P_W_ACT, P_SPEED_NOM, P_TORQUE_NOM, P_WOB_NOM, P_ROP_NOM, P_SOFT, P_TWIST,
  P_NOISE, P_TORQUE_MODE, P_SURFACE, P_TEL_PERIOD, P_TEL_DELAY, P_CONTROL_DT, P_SIM_DT, P_BIT_AREA,
- P_STICK) = range(19)
-N_PARAMS = 19
+ P_STICK, P_SET_POINT_TASK, P_W_TRACK, P_TOLERANCE, P_W_WOB, P_W_TWIST, P_TRIM, P_EPISODE_STEPS) = range(26)
+N_PARAMS = 26
 
 # window statistics per row: mean, std, max, min of the three window signals (max and min
 # of the bit speed and the surface torque only), stick fraction of the bit
@@ -38,10 +38,11 @@ INFO_KEYS = ("reward_stick_slip", "reward_rop", "reward_torque", "reward_action"
              "stick_fraction", "bit_speed_rad_s", "surface_speed_rad_s", "surface_torque_n_m",
              "surface_torque_fluctuation", "motor_torque_n_m", "hook_load_n", "tob_n_m", "wob_n", "rop_m_per_h",
              "max_lateral_m", "speed_set_point_rad_s", "wob_set_point_n", "torque_command_n_m", "time_s",
-             "mse_pa", "twist_off")
+             "reward_tracking", "reward_wob", "reward_twist_off", "target_speed_rad_s", "target_wob_n",
+             "window_surface_speed_rad_s", "mse_pa", "twist_off")
 (I_R_SS, I_R_ROP, I_R_TQ, I_R_ACT, I_SSI, I_STICK, I_BIT_SPEED, I_SURF_SPEED, I_SURF_TORQUE, I_TQ_FLUCT, I_MOTOR,
- I_HOOK, I_TOB, I_WOB, I_ROP, I_LATERAL, I_SPEED_SET, I_WOB_SET, I_TORQUE_CMD, I_TIME, I_MSE,
- I_TWIST_OFF) = range(len(INFO_KEYS))
+ I_HOOK, I_TOB, I_WOB, I_ROP, I_LATERAL, I_SPEED_SET, I_WOB_SET, I_TORQUE_CMD, I_TIME, I_R_TRACK, I_R_WOB,
+ I_R_TWIST, I_TARGET_SPEED, I_TARGET_WOB, I_WINDOW_SURF_SPEED, I_MSE, I_TWIST_OFF) = range(len(INFO_KEYS))
 N_INFO = len(INFO_KEYS)
 STICK_THRESHOLD = STICK_THRESHOLD_RAD_S
 
@@ -86,7 +87,7 @@ def _extremes(x, n):
 
 @njit(cache=True)
 def _post_row(b, rec, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats, last,
-              speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos,
+              speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed, target_wob,
               tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward, terminated, info):
     n_hist = hist.shape[2]
     # ------------------------------------------------ samples of this step
@@ -126,6 +127,10 @@ def _post_row(b, rec, first, count, is_reset, a_clip, prev_action, hist, hist_po
     r_rop = 0.0
     r_tq = 0.0
     r_act = 0.0
+    r_track = 0.0
+    r_wob = 0.0
+    r_twist = 0.0
+    set_point_task = pp[P_SET_POINT_TASK] > 0.5
     twist_off = False
     mse = np.nan
     if not is_reset:
@@ -144,7 +149,17 @@ def _post_row(b, rec, first, count, is_reset, a_clip, prev_action, hist, hist_po
                 tq_abs = max(tq_abs, abs(rec[k, b, SURF_TORQUE]))
                 wob_sum += rec[k, b, WOB]
                 power += rec[k, b, TOB] * rec[k, b, BIT_SPEED]
-            r_ss = -pp[P_W_SS] * (dev / count) / max(mean_bit, 1.0)
+            if set_point_task:
+                # bit-speed fluctuation about its window mean, relative to the speed set point;
+                # the window mean of the surface speed off the set point beyond the tolerance;
+                # the WOB command off its set point (1 at the full trim)
+                target = max(target_speed[b], 1e-3)
+                r_ss = -pp[P_W_SS] * (dev / count) / target
+                miss = abs(stats[b, ST_MEAN + 1] - target_speed[b]) - pp[P_TOLERANCE]
+                r_track = -pp[P_W_TRACK] * max(0.0, miss) / target
+                r_wob = -pp[P_W_WOB] * abs(wob_set[b] - target_wob[b]) / max(pp[P_TRIM] * target_wob[b], 1.0)
+            else:
+                r_ss = -pp[P_W_SS] * (dev / count) / max(mean_bit, 1.0)
             r_rop = pp[P_W_ROP] * (rop / count) / pp[P_ROP_NOM]
             r_tq = -pp[P_W_TQ] * max(0.0, tq_max - pp[P_SOFT]) / pp[P_TORQUE_NOM]
             twist_off = tq_abs > pp[P_TWIST]
@@ -154,9 +169,13 @@ def _post_row(b, rec, first, count, is_reset, a_clip, prev_action, hist, hist_po
         da0 = a_clip[b, 0] - prev_action[b, 0]
         da1 = a_clip[b, 1] - prev_action[b, 1]
         r_act = -pp[P_W_ACT] * (da0 * da0 + da1 * da1) / 4.0
-        total = r_ss + r_rop + r_tq + r_act
+        ended = (not finite) or twist_off or last[b, LATERAL] >= 1.0
+        if set_point_task and ended:
+            # ending early must not pay: the penalty outweighs the rest of the episode
+            r_twist = -pp[P_W_TWIST] * max(1.0, pp[P_EPISODE_STEPS] - steps[b] + 1.0)
+        total = r_ss + r_rop + r_tq + r_act + r_track + r_wob + r_twist
         reward[b] = total if math.isfinite(total) else -10.0
-        terminated[b] = (not finite) or twist_off or last[b, LATERAL] >= 1.0
+        terminated[b] = ended
         if pp[P_TEL_PERIOD] > 0.0:
             period = pp[P_TEL_PERIOD]
             t0 = time_s - pp[P_CONTROL_DT]
@@ -223,6 +242,9 @@ def _post_row(b, rec, first, count, is_reset, a_clip, prev_action, hist, hist_po
         if pp[P_TEL_PERIOD] > 0.0:
             o[9] = tel_value[b] / sn
             o[10] = (time_s - tel_sent[b]) / pp[P_TEL_PERIOD]
+    if set_point_task:
+        o[o.shape[0] - 2] = target_speed[b] / sn
+        o[o.shape[0] - 1] = target_wob[b] / wn
     for j in range(o.shape[0]):
         v = o[j]
         if not math.isfinite(v):
@@ -252,30 +274,36 @@ def _post_row(b, rec, first, count, is_reset, a_clip, prev_action, hist, hist_po
     inf_[I_WOB_SET] = wob_set[b]
     inf_[I_TORQUE_CMD] = torque_cmd[b]
     inf_[I_TIME] = time_s
+    inf_[I_R_TRACK] = r_track
+    inf_[I_R_WOB] = r_wob
+    inf_[I_R_TWIST] = r_twist
+    inf_[I_TARGET_SPEED] = target_speed[b]
+    inf_[I_TARGET_WOB] = target_wob[b]
+    inf_[I_WINDOW_SURF_SPEED] = stats[b, ST_MEAN + 1]
     inf_[I_MSE] = mse
     inf_[I_TWIST_OFF] = 1.0 if twist_off else 0.0
 
 
 @njit(cache=True)
 def post_process(rows, rec, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats, last,
-                 speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos,
+                 speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed, target_wob,
                  tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward, terminated, info):
     """Post-process rows ``rows`` (int64) of the batch after an env step (is_reset False: the
     samples rec[first:first + count, row]) or a reset (is_reset True: the one sample
     rec[first, row]); everything per row is updated in place (see the module docstring)."""
     for r in range(rows.shape[0]):
         _post_row(rows[r], rec, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats,
-                  last, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos,
+                  last, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed, target_wob,
                   tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward, terminated, info)
 
 
 @njit(cache=True, parallel=True)
 def post_process_parallel(rows, rec, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats,
-                          last, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos,
-                          tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward,
+                          last, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed,
+                          target_wob, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward,
                           terminated, info):
     """:func:`post_process` with the rows spread over Numba's threads (same results)."""
     for r in prange(rows.shape[0]):
         _post_row(rows[r], rec, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats,
-                  last, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos,
+                  last, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed, target_wob,
                   tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward, terminated, info)

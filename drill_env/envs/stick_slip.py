@@ -218,7 +218,7 @@ class StickSlipEnv(ParamsView, gym.Env):
         self,
         control_mode: str = "speed",
         observe: str = "full",
-        control_dt_s: float = 0.1,
+        control_dt_s: float | None = None,
         sim_dt_s: float = 0.02,
         n_modes: int = 4,
         coupling: bool = True,
@@ -227,7 +227,7 @@ class StickSlipEnv(ParamsView, gym.Env):
         wob_range_n: tuple[float, float] = (50e3, 150e3),
         torque_range_n_m: tuple[float, float] = (0.0, 35e3),
         reward_stick_slip: float = 1.0,
-        reward_rop: float = 0.5,
+        reward_rop: float | None = None,
         reward_torque: float = 0.1,
         reward_action: float = 0.05,
         torque_soft_limit_n_m: float = 15e3,
@@ -242,6 +242,18 @@ class StickSlipEnv(ParamsView, gym.Env):
         telemetry_period_s: float | None = None,
         telemetry_delay_s: float | None = None,
         config: DrillStringConfig | None = None,
+        task: str = "rop",
+        episode_s: float | None = 60.0,
+        speed_offset_rpm: float = 40.0,
+        wob_trim: float = 0.15,
+        draw_set_points: bool | None = None,
+        set_point_rpm_range: tuple[float, float] = (40.0, 200.0),
+        set_point_wob_range_n: tuple[float, float] = (60e3, 150e3),
+        reward_tracking: float = 1.0,
+        speed_tolerance_rpm: float = 2.0,
+        reward_wob: float = 0.1,
+        reward_twist_off: float = 2.0,
+        warmup_jitter_s: float | None = None,
         render_mode: str | None = None,
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -254,7 +266,11 @@ class StickSlipEnv(ParamsView, gym.Env):
             torque_soft_limit_n_m=torque_soft_limit_n_m, twist_off_torque_n_m=twist_off_torque_n_m,
             history_s=history_s, initial_rpm=initial_rpm, initial_wob_n=initial_wob_n, initial_state=initial_state,
             warmup_s=warmup_s, randomize=randomize, sensor_noise=sensor_noise,
-            telemetry_period_s=telemetry_period_s, telemetry_delay_s=telemetry_delay_s, config=config)
+            telemetry_period_s=telemetry_period_s, telemetry_delay_s=telemetry_delay_s, config=config, task=task,
+            episode_s=episode_s, speed_offset_rpm=speed_offset_rpm, wob_trim=wob_trim, draw_set_points=draw_set_points,
+            set_point_rpm_range=set_point_rpm_range, set_point_wob_range_n=set_point_wob_range_n,
+            reward_tracking=reward_tracking, speed_tolerance_rpm=speed_tolerance_rpm, reward_wob=reward_wob,
+            reward_twist_off=reward_twist_off, warmup_jitter_s=warmup_jitter_s)
         self.render_mode = render_mode
         self.action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         low, high = self.params.observation_bounds()
@@ -266,6 +282,12 @@ class StickSlipEnv(ParamsView, gym.Env):
         self._figure = None
 
     # ---------------------------------------------------------------- public
+    @property
+    def max_episode_steps(self) -> int | None:
+        """Steps per episode, ``ceil(episode_s / control_dt_s)`` (None: no limit); the env
+        returns ``truncated=True`` at that step."""
+        return self.params.max_episode_steps
+
     @property
     def simulator(self) -> ReducedOrderSimulator:
         """The reduced-order simulator of the current scenario (after reset) or of the
@@ -303,7 +325,9 @@ class StickSlipEnv(ParamsView, gym.Env):
                                      last[post.SURF_TORQUE], last[post.TOB], last[post.WOB]))
         if self.render_mode == "human":
             self.render()
-        return batch.obs[0].copy(), float(batch.reward[0]), bool(batch.terminated[0]), False, info
+        limit = self.params.max_episode_steps
+        truncated = limit is not None and int(batch.steps[0]) >= limit  # the episode's duration (as TimeLimit)
+        return batch.obs[0].copy(), float(batch.reward[0]), bool(batch.terminated[0]), bool(truncated), info
 
     # ---------------------------------------------------------------- render
     def render(self):

@@ -43,8 +43,10 @@ class StickSlipVectorEnv(ParamsView, VectorEnv):
     num_envs : int
         Number of sub-envs.
     max_episode_steps : int or None
-        Per-sub-env time limit (truncation); default 600 (60 s at ``control_dt_s`` 0.1 s),
-        as the registered ids.  None: no limit.
+        An extra per-sub-env step limit (truncation), as ``gym.make(id, max_episode_steps=N)``
+        wraps a single env in ``TimeLimit``.  Default None: the episode's own duration,
+        ``episode_s / control_dt_s`` steps (600 for the ROP ids, 3000 for the set-point ids);
+        given, the smaller of the two.
     autoreset_mode : AutoresetMode or str
         ``NEXT_STEP`` (default, as Gymnasium's native vector envs: the step after an
         episode's end resets that sub-env, ignoring its action, and returns the first
@@ -65,7 +67,7 @@ class StickSlipVectorEnv(ParamsView, VectorEnv):
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
-    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = 600,
+    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = None,
                  autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, render_mode: str | None = None,
                  **kwargs):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
@@ -80,7 +82,9 @@ class StickSlipVectorEnv(ParamsView, VectorEnv):
             raise ValueError("the vector env does not render; render a single StickSlipEnv (render_mode='rgb_array')")
         self.params = StickSlipParams(**kwargs)
         self.num_envs = int(num_envs)
-        self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
+        # the episode's duration (episode_s) and, when given, a step limit (as gym.make's TimeLimit)
+        limits = [n for n in (max_episode_steps, self.params.max_episode_steps) if n is not None]
+        self.max_episode_steps = min(int(n) for n in limits) if limits else None
         self.autoreset_mode = mode
         self.metadata = dict(self.metadata, autoreset_mode=mode)
         self.render_mode = None
