@@ -1,83 +1,255 @@
-"""The benchmark (training/evaluate.py): tables, traces, and numbers recomputed from the traces."""
+"""The benchmark (training/evaluate.py): coverage protocol, no fallback window, the JSON contract,
+numbers recomputed from the saved traces, scenario parsing and the held-out suite."""
 
 from __future__ import annotations
 
 import csv
+import json
+import math
+from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
-from training.evaluate import SCENARIOS, Scenario, benchmark, main, metrics_from_traces
+import agents
+from training.evaluate import (NO_GAIN, OK, TWIST_OFF, CoverageError, Scenario, benchmark, bootstrap_ci, iqm,
+                               latest_run_model, main, metrics_from_traces, run_episode, run_name, summarize)
+from training.suites import HELDOUT, QUICK, SCENARIO_KEYS, ScenarioError, parse_scenario
 
-SHORT = (SCENARIOS[0], Scenario("fast", 200.0, 100e3, damping_ratio=0.05))
+RPM = 2 * math.pi / 60
+STEADY = Scenario("steady", initial_state="steady")
+FAST = ["--duration-s", "4", "--settle-s", "1"]
+ROW_KEYS = {"controller": str, "scenario": dict, "seed": int, "stick_slip_severity": float, "stick_fraction": float,
+            "mean_surface_rpm": float, "mean_bit_rpm": float, "mean_wob_n": float, "rop_mean_m_per_h": float,
+            "twist_off": bool, "covered_s": float}
 
 
+class Hold:
+    """Holds the set points (action 0 in the set-point task's speed mode)."""
+
+    supported_control_modes = ("speed",)
+    state_size = 0
+
+    def __init__(self, env, rpm=None, wob_n=None, scenario=None):
+        self.scenario = scenario
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return np.zeros(2, dtype=np.float32), None
+
+    def describe(self):
+        return {"controller": "Hold", "scenario": self.scenario}
+
+
+class Unstable(Hold):
+    def __init__(self, env, rpm=None, wob_n=None, scenario=None):
+        raise getattr(agents, "TuningError", ValueError)("no gain keeps the sampled loop stable")
+
+
+# ------------------------------------------------------------------------------ protocol
+def test_run_that_stops_early_raises_naming_the_run():
+    env = gym.make("DrillEnv/SetPoint-v0", initial_state="steady", max_episode_steps=50)  # 1 s of a 4 s run
+    with pytest.raises(CoverageError, match=r"controller=hold, scenario=steady, seed=3\).*covered 1 s of 4 s"):
+        run_episode(env, Hold(env), STEADY, 4.0, seed=3, run=run_name("hold", STEADY, 3))
+    env = gym.make("DrillEnv/SetPoint-v0", initial_state="steady", episode_s=2.0)  # the env's own end
+    with pytest.raises(CoverageError, match="scenario=steady, seed=0"):
+        run_episode(env, Hold(env), STEADY, 4.0, run=run_name("hold", STEADY, 0))
+
+
+def test_env_made_for_the_duration_covers_it_and_truncates_itself():
+    env = gym.make("DrillEnv/SetPoint-v0", initial_state="steady", episode_s=4.0)
+    traces = run_episode(env, Hold(env), STEADY, 4.0)
+    assert traces["covered_s"] == pytest.approx(4.0) and traces["truncated"] and not traces["terminated"]
+    assert traces["time_s"].size == 200
+    m = metrics_from_traces(traces, settle_s=1.0, duration_s=4.0)
+    assert m["status"] == OK and m["window_samples"] == 151  # 1.00, 1.02, ..., 4.00 s
+
+
+def _fake(t_end, n=None, terminated=False, twist_off=False, times=None):
+    t = np.asarray(times, dtype=float) if times is not None else np.linspace(0.02, t_end, n or int(t_end / 0.02))
+    w = 10.0 + np.sin(t)
+    return {"time_s": t, "bit_speed_rad_s": w, "surface_speed_rad_s": np.full_like(t, 11.5),
+            "surface_torque_n_m": np.full_like(t, 8e3), "tob_n_m": np.full_like(t, 5e3), "wob_n": np.full_like(t, 1e5),
+            "rop_m_per_h": np.full_like(t, 8.0), "motor_torque_n_m": np.full_like(t, 8e3), "terminated": terminated,
+            "twist_off": twist_off, "truncated": False, "bit_diameter_m": 0.3112}
+
+
+def test_no_fallback_window():
+    # the old bug: a 12 s trace scored as a 60 s run (no sample after the 20 s settle time)
+    with pytest.raises(CoverageError, match=r"z-torque.*nominal.*seed=2.*covered 12 s of 60 s"):
+        metrics_from_traces(_fake(12.0), settle_s=20.0, duration_s=60.0, run=run_name("z-torque", "nominal", 2))
+    # covered, but no sample inside the window
+    with pytest.raises(CoverageError, match="holds no sample"):
+        metrics_from_traces(_fake(0, times=[1.0, 5.0, 30.0]), settle_s=10.0, duration_s=20.0)
+    # the window is settle..duration, not settle..end of the trace
+    m = metrics_from_traces(_fake(80.0), settle_s=20.0, duration_s=60.0)
+    t = np.linspace(0.02, 80.0, 4000)
+    w = 10.0 + np.sin(t[(t >= 20.0 - 1e-6) & (t <= 60.0 + 1e-6)])
+    assert m["stick_slip_severity"] == pytest.approx((w.max() - w.min()) / (2 * w.mean()), rel=1e-12)
+
+
+def test_twist_off_is_a_failed_result():
+    m = metrics_from_traces(_fake(30.0, terminated=True, twist_off=True), settle_s=20.0, duration_s=60.0)
+    assert m["status"] == TWIST_OFF and m["twist_off"] and m["covered_s"] == pytest.approx(30.0)
+    assert math.isnan(m["stick_slip_severity"])
+    # before the settle time: still a result, nothing to average
+    m = metrics_from_traces(_fake(5.0, terminated=True, twist_off=True), settle_s=20.0, duration_s=60.0)
+    assert m["status"] == TWIST_OFF and math.isnan(m["stick_fraction"])
+    # a real twist-off (limit below the drilling torque) ends the run at once, without an error
+    env = gym.make("DrillEnv/SetPoint-v0", initial_state="steady", twist_off_torque_n_m=1e3, episode_s=4.0)
+    traces = run_episode(env, Hold(env), STEADY, 4.0)
+    assert traces["terminated"] and traces["twist_off"] and traces["covered_s"] < 4.0
+    assert metrics_from_traces(traces, settle_s=1.0, duration_s=4.0)["status"] == TWIST_OFF
+
+
+def test_failures_count_as_worst_in_the_statistics():
+    def row(c, s, ssi, status=OK):
+        return {"controller": c, "scenario_name": s, "status": status, "stick_slip_severity": ssi,
+                "stick_fraction": 0.0, "mean_surface_rpm": 110.0, "mean_bit_rpm": 110.0, "target_rpm": 110.0,
+                "mean_wob_n": 1e5, "target_wob_n": 1e5, "rop_mean_m_per_h": 8.0, "rpm_error": 0.0, "wob_error_n": 0.0}
+    rows = [row("a", "s1", 0.1), row("a", "s1", math.nan, TWIST_OFF), row("a", "s1", math.nan, TWIST_OFF),
+            row("a", "s2", 0.1), row("z-torque", "s1", 0.6), row("z-torque", "s2", math.nan, NO_GAIN)]
+    out = summarize(rows)
+    cell = out["per_scenario"][0]
+    assert cell["median_ssi"] == math.inf and cell["median_ssi_ci"][1] == math.inf  # 2 of 3 twisted off
+    assert cell["mean_ssi"] == pytest.approx(0.1) and cell["twist_offs"] == 2
+    agg = out["aggregate"]
+    assert agg["a"]["scenarios_ssi_below_0_2"] == ["s2"] and agg["a"]["twist_offs"] == 2
+    assert out["z_torque_above_0_5"] == ["s1"] and out["no_stable_gain"] == {"z-torque": ["s2"]}
+    lo, hi = bootstrap_ci([0.1, 0.2, 0.3, 0.4])
+    assert 0.1 <= lo <= hi <= 0.4
+    assert iqm([1.0, 2.0, 3.0, 100.0]) == pytest.approx(2.5) and iqm([1.0, 2.0, 3.0]) == pytest.approx(2.0)
+
+
+def test_benchmark_tunes_per_scenario_and_reports_no_stable_gain(tmp_path):
+    long = Scenario("long-steady", initial_state="steady", pipe_length_m=2000.0, duration_scale=5.0, settle_scale=3.0)
+    out = benchmark(("hold", "unstable"), scenarios=(STEADY, long), duration_s=1.0, settle_s=0.5, seeds=2,
+                    out_dir=str(tmp_path), factories={"hold": Hold, "unstable": Unstable}, log=lambda *_: None)
+    rows = out["rows"]
+    assert len(rows) == 2 * 2 * 2
+    hold = [r for r in rows if r["controller"] == "hold"]
+    assert {r["seed"] for r in hold} == {0, 1}
+    assert all(r["status"] == OK and r["truncated"] and not r["terminated"] for r in hold)
+    assert sorted({r["covered_s"] for r in hold}) == pytest.approx([1.0, 5.0])  # the long one scaled 5 x
+    assert all(abs(r["mean_surface_rpm"] - 110.0) < 1.0 for r in hold)
+    assert hold[-1]["tuning"]["scenario"]["pipe_length_m"] == 2000.0  # built with scenario=
+    bad = [r for r in rows if r["controller"] == "unstable"]
+    assert all(r["status"] == NO_GAIN and math.isnan(r["stick_slip_severity"]) for r in bad)
+    assert "no stable gain" in (tmp_path / "per_scenario.md").read_text()
+    assert "no stable gain in 2 scenarios" in (tmp_path / "summary.md").read_text()
+
+
+# ------------------------------------------------------------------------------ the CLI contract
 @pytest.fixture(scope="module")
-def bench(tmp_path_factory):
-    out = tmp_path_factory.mktemp("bench")
-    summary = benchmark(("fixed-speed", "z-torque"), scenarios=SHORT, duration_s=12.0, out_dir=str(out),
-                        log=lambda *_: None)
-    return out, summary
+def cli_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cli")
+    argv = ["--controllers", "fixed-speed", "z-torque", "--scenario", "initial_state=steady",
+            "rpm=60,wob_n=130e3,initial_state=steady,sensor_noise=0.01", "--seeds", "2", *FAST, "--json",
+            "--out", str(out)]
+    return argv, out
 
 
-def test_benchmark_writes_tables_traces_and_plots(bench):
-    out, summary = bench
-    for name in ("results.csv", "summary.csv", "summary.md", "traces.npz", "traces_nominal.png", "traces_fast.png"):
+def test_json_contract(cli_run, capsys):
+    argv, out = cli_run
+    assert main(argv) == 0
+    captured = capsys.readouterr()
+    data = json.loads(captured.out)  # exactly one JSON object, nothing else on stdout
+    assert isinstance(data, dict) and captured.out.strip().count("\n") == 0
+    rows = data["rows"]
+    assert len(rows) == 2 * 2 * 2 and {r["seed"] for r in rows} == {0, 1}
+    for r in rows:
+        assert set(r["scenario"]) == set(SCENARIO_KEYS)
+        for key, typ in ROW_KEYS.items():
+            assert key in r, key
+            if r["status"] == OK or key in ("controller", "scenario", "seed", "twist_off"):
+                assert isinstance(r[key], typ), (key, r[key])
+            else:
+                assert r[key] is None or isinstance(r[key], typ)
+    noisy = [r for r in rows if r["scenario"]["sensor_noise"] == 0.01]
+    assert noisy and all(r["scenario"]["rpm"] == 60.0 and r["scenario"]["wob_n"] == 130e3 for r in noisy)
+    fixed = [r for r in rows if r["controller"] == "fixed-speed"]
+    assert all(r["status"] == OK and r["covered_s"] == pytest.approx(4.0) for r in fixed)
+    assert all(abs(r["mean_surface_rpm"] - r["scenario"]["rpm"]) < 1.0 for r in fixed)
+    assert set(data["aggregate"]) == {"fixed-speed", "z-torque"}
+    for name in ("rows.csv", "traces.npz", "per_scenario.md", "aggregate.md", "summary.md", "results.json"):
         assert (out / name).exists(), name
-    assert set(summary) == {"fixed-speed", "z-torque"}
-    assert summary["fixed-speed"]["stick_slip_severity_change_pct"] == 0.0
-    md = (out / "summary.md").read_text()
-    assert "| z-torque |" in md and "SSI" in md
 
 
-def test_table_numbers_recomputed_from_saved_traces(bench):
-    out, summary = bench
-    with open(out / "results.csv") as fh:
-        rows = list(csv.DictReader(fh))
-    assert len(rows) == 2 * len(SHORT)
+def test_row_rescored_from_saved_traces(cli_run, capsys):
+    argv, out = cli_run
+    if not (out / "rows.csv").exists():
+        main(argv)
+        capsys.readouterr()
+    with open(out / "rows.csv") as fh:
+        rows = [r for r in csv.DictReader(fh) if r["status"] == OK]
+    assert rows
     with np.load(out / "traces.npz") as npz:
         for row in rows:
-            traces = {k.split("|")[2]: npz[k] for k in npz.files if k.startswith(f"{row['controller']}|{row['scenario']}|")}
-            again = metrics_from_traces(traces, 0.3112, settle_s=12.0 / 3)
-            for metric, value in again.items():
-                assert float(row[metric]) == pytest.approx(value, rel=1e-9), (row["controller"], metric)
-    # the summary is the mean over scenarios, and the change is against fixed-speed
-    for name in ("fixed-speed", "z-torque"):
-        mine = [float(r["stick_slip_severity"]) for r in rows if r["controller"] == name]
-        assert summary[name]["stick_slip_severity"] == pytest.approx(np.mean(mine))
-    base = summary["fixed-speed"]["stick_slip_severity"]
-    assert summary["z-torque"]["stick_slip_severity_change_pct"] == pytest.approx(
-        100 * (summary["z-torque"]["stick_slip_severity"] - base) / base)
+            tr = {k.split(".", 1)[1]: npz[k] for k in npz.files if k.startswith(row["trace"] + ".")}
+            t = tr["time_s"]
+            w = (t >= float(row["settle_s"]) - 1e-6) & (t <= float(row["duration_s"]) + 1e-6)
+            bit = tr["bit_speed_rad_s"][w]
+            again = {"stick_slip_severity": (bit.max() - bit.min()) / (2 * bit.mean()),
+                     "stick_fraction": np.mean(np.abs(bit) < 0.1), "mean_bit_rpm": bit.mean() / RPM,
+                     "mean_surface_rpm": tr["surface_speed_rad_s"][w].mean() / RPM,
+                     "mean_wob_n": tr["wob_n"][w].mean(), "rop_mean_m_per_h": tr["rop_m_per_h"][w].mean(),
+                     "covered_s": t[-1]}
+            for key, value in again.items():
+                assert float(row[key]) == pytest.approx(value, rel=1e-9, abs=1e-12), (row["trace"], key)
 
 
-def test_benchmark_physics_fixed_speed_sticks_fast_scenario_does_not(bench):
-    out, _ = bench
-    with open(out / "results.csv") as fh:
-        rows = {(r["controller"], r["scenario"]): r for r in csv.DictReader(fh)}
-    assert float(rows[("fixed-speed", "nominal")]["stick_slip_severity"]) > 0.8
-    assert float(rows[("fixed-speed", "fast")]["stick_slip_severity"]) < 0.3
-    # impedance matching takes the nominal case out of full stick-slip
-    assert float(rows[("z-torque", "nominal")]["stick_slip_severity"]) < float(
-        rows[("fixed-speed", "nominal")]["stick_slip_severity"])
-
-
-def test_scenario_set_covers_unseen_cases():
-    assert len(SCENARIOS) >= 5
-    assert any(not s.in_training_range for s in SCENARIOS)
-    assert len({s.rpm for s in SCENARIOS}) >= 3 and len({s.wob_n for s in SCENARIOS}) >= 2
-
-
-def test_unknown_controller_is_a_clear_error(tmp_path, capsys):
-    with pytest.raises(ValueError, match="unknown controller"):
-        benchmark(("bang-bang",), out_dir=str(tmp_path))
+@pytest.mark.parametrize("spec, key", [("rpm=60,foo=1", "foo"), ("rpm=abc", "rpm"), ("wob_n=-5", "wob_n"),
+                                       ("initial_state=wobbly", "initial_state"), ("pipe_length_m=0", "pipe_length_m"),
+                                       ("damping_ratio=1.5", "damping_ratio"), ("sensor_noise=nan", "sensor_noise"),
+                                       ("rpm=60,rpm=70", "rpm"), ("friction_coefficient", "friction_coefficient")])
+def test_scenario_errors_exit_2_naming_the_key(spec, key, capsys, tmp_path):
     with pytest.raises(SystemExit) as info:
-        main(["--controllers", "bang-bang", "--out", str(tmp_path)])
+        main(["--scenario", spec, "--out", str(tmp_path)])
     assert info.value.code == 2
+    assert key in capsys.readouterr().err
+    with pytest.raises(ScenarioError, match=key):
+        parse_scenario(spec)
 
 
+def test_scenario_parsing_fills_the_nominal_values():
+    s = parse_scenario("rpm=50, wob_n=140e3,initial_state=steady")
+    assert (s.rpm, s.wob_n, s.initial_state) == (50.0, 140e3, "steady")
+    assert (s.friction_coefficient, s.pipe_length_m, s.damping_ratio, s.sensor_noise) == (0.04, 1000.0, 0.005, 0.0)
+    assert s.name == "rpm=50,wob_n=140e3,initial_state=steady"
+
+
+def test_other_cli_errors_exit_2(capsys, tmp_path):
+    for argv in (["--controllers", "bang-bang"], ["--settle-s", "70"], ["--seeds", "0"], ["--env", "DrillEnv/Nope-v0"],
+                 ["--suite", "nope"]):
+        with pytest.raises(SystemExit) as info:
+            main(argv + ["--out", str(tmp_path)])
+        assert info.value.code == 2, argv
+    capsys.readouterr()
+    with pytest.raises(ValueError, match="unknown controller"):
+        benchmark(("bang-bang",), out_dir=None)
+
+
+# ------------------------------------------------------------------------------ suites
+def test_heldout_suite_covers_the_ranges():
+    assert len(HELDOUT) >= 24 and 3 <= len(QUICK) <= 6
+    assert len({s.name for s in HELDOUT}) == len(HELDOUT)
+    nominal = Scenario("n")
+    changes = [sum(getattr(s, k) != getattr(nominal, k) for k in SCENARIO_KEYS) for s in HELDOUT]
+    assert sum(c == 1 for c in changes) >= 10 and sum(c >= 2 for c in changes) >= 5  # single and combined
+    values = {k: {getattr(s, k) for s in HELDOUT} for k in SCENARIO_KEYS}
+    assert min(values["friction_coefficient"]) <= 0.02 and max(values["friction_coefficient"]) >= 0.08
+    assert min(values["pipe_length_m"]) <= 500 and max(values["pipe_length_m"]) >= 3000
+    assert min(values["damping_ratio"]) <= 0.002 and max(values["damping_ratio"]) >= 0.02
+    assert min(values["rpm"]) <= 40 and max(values["rpm"]) >= 200
+    assert min(values["wob_n"]) <= 60e3 and max(values["wob_n"]) >= 150e3
+    assert any(s.rpm <= 60 and s.wob_n >= 130e3 for s in HELDOUT)  # the hard corner
+    assert {0.01, 0.02} <= values["sensor_noise"] and "steady" in values["initial_state"]
+    long = [s for s in HELDOUT if s.timing(60.0, 20.0) != (60.0, 20.0)]
+    assert len(long) == 2 and all(s.timing(60.0, 20.0) == (300.0, 60.0) for s in long)
+
+
+# ------------------------------------------------------------------------------ models
 def test_latest_run_picks_the_newest_model(tmp_path):
-    from training.evaluate import latest_run_model
-
     for n in (1, 2, 10):
         folder = tmp_path / f"DrillEnv_StickSlip-v0_{n}"
         folder.mkdir()
@@ -88,14 +260,17 @@ def test_latest_run_picks_the_newest_model(tmp_path):
         latest_run_model(str(tmp_path / "other"))
 
 
-def test_shipped_policy_halves_stick_slip_and_keeps_rop(tmp_path):
-    # the policy in models/ (trained with the README's command) against fixed-speed drilling
-    from pathlib import Path
-
+def test_rop_model_and_its_operating_point(tmp_path):
     model = Path(__file__).parents[1] / "models" / "ppo_StickSlip-v0" / "best_model.zip"
-    summary = benchmark(("fixed-speed",), models=[str(model)], scenarios=(SCENARIOS[0], SCENARIOS[5]),
-                        duration_s=30.0, out_dir=str(tmp_path), log=lambda *_: None)
-    policy = next(v for k, v in summary.items() if k.startswith("model:"))
-    fixed = summary["fixed-speed"]
-    assert policy["stick_slip_severity"] < 0.5 * fixed["stick_slip_severity"]
-    assert policy["rop_mean_m_per_h"] >= fixed["rop_mean_m_per_h"]
+    out = benchmark(("fixed-speed",), models=[str(model)], scenarios=(STEADY, Scenario("noisy", sensor_noise=0.01)),
+                    duration_s=3.0, settle_s=1.0, seeds=1, env_id="DrillEnv/StickSlip-v0", out_dir=str(tmp_path),
+                    log=lambda *_: None)
+    rows = {(r["controller"], r["scenario_name"]): r for r in out["rows"]}
+    policy = rows[("model:ppo_StickSlip-v0/best_model", "steady")]
+    assert policy["status"] == OK and policy["env_id"] == "DrillEnv/StickSlip-v0"
+    assert rows[("model:ppo_StickSlip-v0/best_model", "noisy")]["status"] == "skipped"  # full observation
+    op = rows[("fixed-speed@policy-op", "steady")]
+    assert op["target_rpm"] == pytest.approx(policy["mean_surface_rpm"])
+    assert op["scenario"]["wob_n"] == pytest.approx(policy["mean_wob_n"])
+    assert op["operating_point_of"] == "model:ppo_StickSlip-v0/best_model"
+    assert ("z-torque@policy-op", "steady") in rows

@@ -1,127 +1,278 @@
-"""Benchmark controllers and trained policies on a fixed, seeded set of drilling scenarios.
+"""Benchmark controllers and trained policies on named, seeded drilling scenarios.
 
-    python -m training.evaluate [--controllers fixed-speed stiff-pi soft-speed z-torque]
-                                [--model logs/ppo/DrillEnv_StickSlip-v0_1/best_model.zip ...]
-                                [--duration-s 60] [--out benchmark/]
+    python -m training.evaluate --env ID [--model ZIP ...] [--controllers z-torque soft-speed stiff-pi fixed-speed]
+        [--scenario KEY=VALUE[,KEY=VALUE...] ...] [--suite NAME] [--duration-s T] [--settle-s S]
+        [--seed N] [--seeds K] [--json] [--out DIR] [--model-group NAME] [--latest-run PREFIX ...]
+        [--jobs J] [--no-operating-point]
 
-Every controller drills every scenario of :data:`SCENARIOS` (several rpm and WOB set points,
-friction and string-length variations, two of them outside the training randomisation) for
-``duration_s`` seconds, starting in developed stick-slip.  Written to ``--out``:
-``results.csv`` (one row per controller and scenario), ``summary.md`` / ``summary.csv`` (the
-mean over scenarios and the change against ``fixed-speed``), ``traces.npz`` (the time series
-the numbers come from, so that they can be recomputed) and ``traces_<scenario>.png`` (bit
-speed and surface torque of every controller, side by side).
+Scenarios (:mod:`training.suites`): ``--scenario rpm=50,wob_n=140e3`` (keys ``rpm``, ``wob_n``,
+``friction_coefficient``, ``pipe_length_m``, ``damping_ratio``, ``initial_state``,
+``sensor_noise``; missing ones nominal: 110 rpm, 100 kN, 0.04, 1000 m, 0.005, stick-slip, 0) or
+``--suite heldout`` (the default when neither is given; 29 scenarios) / ``--suite quick`` (4).
+Seeds ``seed .. seed + seeds - 1`` (default 0, 1, 2): the reset seed sets the warm-up jitter
+(the phase of the stick-slip cycle an episode starts in) and the sensor noise.
 
-Metrics (:mod:`drill_env.metrics`, over the last two thirds of each episode, once the
-controller has taken over from the stick-slip the episode starts in): stick-slip severity
-SSI, stick fraction, mean ROP (m/h), surface-torque fluctuation, mechanical specific energy
-(MPa).
-Classical controllers that need a fast loop run on the torque-mode env with
-``control_dt_s = 0.02``; trained models on the env they were trained on.
+Protocol (one run = controller x scenario x seed):
+
+* The env is made with ``episode_s = duration_s`` (the env truncates itself at the end), the
+  scenario's string and set points as reset options, ``sensor_noise`` as a constructor
+  argument of an ``observe="surface"`` env.  Classical controllers run on the torque-mode
+  variant of ``--env`` when they can (z-torque included: its own inner loop is the better
+  one), fixed-speed on the speed-mode one, at a 0.02 s control period; trained models on the
+  env they were trained on (``config.yml`` beside the zip), the scenario as reset options.
+  Classical controllers are tuned on the scenario's own string (``scenario=``); when no gain
+  keeps the loop stable the row says ``"status": "no stable gain"`` (metrics null): no
+  default gain is ever substituted.
+* :func:`run_episode` records ``terminated``, ``truncated``, ``twist_off`` and ``covered_s``
+  (the last ``time_s``).  A run is scored over ``settle_s <= t <= duration_s`` only
+  (:func:`metrics_from_traces`): a run that was not terminated and covers less than
+  ``duration_s``, or an empty window, raises :class:`CoverageError` naming the run.  There
+  is no fallback window.
+* A terminated run (twist-off: surface torque over the limit; or a diverged state) is a
+  result, ``status`` "twist-off" / "terminated", and a failure: its SSI is NaN (null in JSON,
+  the other statistics over what it covered of the window), it counts as SSI = +inf in every
+  median, IQM and their bootstrap intervals (a failure ranks worst), is left out of the
+  means (which are over completed runs) and is counted in the ``twist-offs`` column.
+
+Written to ``--out`` (default ``benchmark/``): ``rows.csv`` (one row per run), ``traces.npz``
+(per run ``<trace>.<signal>``: time, bit and surface speed, surface torque, TOB, WOB, ROP, motor
+torque, and the run's scalars: enough to re-score it), ``per_scenario.md``, ``aggregate.md``,
+``summary.md`` (the aggregate table and a summary line per controller) and ``results.json``
+(the object ``--json`` prints).  Statistics: median and mean SSI with 95 % bootstrap
+intervals (numpy, fixed seed; over seeds per scenario, over scenarios x seeds in the
+aggregate), stick fraction, mean surface / bit rpm against the set point, mean WOB against
+the set point, twist-offs, ROP; with several ``--model`` (one algorithm, several training
+seeds: one group) the interquartile mean of the per-model median SSI with its interval.
+
+For ROP-task models (``--env DrillEnv/StickSlip-v0 --model ...``) fixed-speed and z-torque also
+run at the policy's own operating point (its mean surface rpm and WOB over the window, per
+scenario): rows ``fixed-speed@policy-op``, ``z-torque@policy-op``.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
+import inspect
+import json
 import math
 import os
-from dataclasses import dataclass
+import sys
+import time
+import warnings
+from dataclasses import dataclass, field
 
 import gymnasium as gym
 import numpy as np
 
+import agents
 import drill_env  # noqa: F401  (registers the ids)
 from agents import CONTROLLERS, SB3Policy
 from drill_env.metrics import drilling_metrics
 
+from .suites import HELDOUT, QUICK, SCENARIO_KEYS, SUITES, Scenario, ScenarioError, parse_scenario
+
 RPM = 2.0 * math.pi / 60.0
-METRICS = ("stick_slip_severity", "stick_fraction", "rop_mean_m_per_h", "surface_torque_fluctuation", "mse_mpa")
-LOWER_IS_BETTER = {"stick_slip_severity": True, "stick_fraction": True, "rop_mean_m_per_h": False,
-                   "surface_torque_fluctuation": True, "mse_mpa": True}
+DEFAULT_ENV = "DrillEnv/SetPoint-v0"
+DEFAULT_CONTROLLERS = ("z-torque", "soft-speed", "stiff-pi", "fixed-speed")
+CLASSICAL_DT_S = 0.02
+"""Control period of the classical controllers (the torque-mode ones need a fast loop)."""
+TRACE_KEYS = ("time_s", "bit_speed_rad_s", "surface_speed_rad_s", "surface_torque_n_m", "tob_n_m", "wob_n",
+              "rop_m_per_h", "motor_torque_n_m")
+"""The per-step signals a run records (SI; info keys of the env)."""
+TRACE_SCALARS = ("terminated", "truncated", "twist_off", "covered_s", "duration_s", "settle_s", "control_dt_s",
+                 "target_speed_rad_s", "target_wob_n", "bit_diameter_m")
+SCENARIOS = HELDOUT
+"""The default suite (kept under its old name)."""
+OK, TWIST_OFF, TERMINATED, NO_GAIN, SKIPPED = "ok", "twist-off", "terminated", "no stable gain", "skipped"
+FAILED = (TWIST_OFF, TERMINATED)
+METRICS = ("stick_slip_severity", "stick_fraction", "mean_surface_rpm", "mean_bit_rpm", "mean_wob_n",
+           "rop_mean_m_per_h", "surface_torque_fluctuation", "mse_mpa")
+N_BOOT = 2000
+BOOT_SEED = 12345
+SSI_GOOD = 0.2
+SSI_BAD = 0.5
 
 
-@dataclass(frozen=True)
-class Scenario:
-    """One benchmark case: set points and string/rock parameters (SI; rpm at this edge)."""
-
-    name: str
-    rpm: float
-    wob_n: float
-    friction_coefficient: float = 0.04
-    pipe_length_m: float = 1000.0
-    damping_ratio: float = 0.005
-    in_training_range: bool = True
-
-    def reset_options(self) -> dict:
-        return {"rpm": self.rpm, "wob_n": self.wob_n, "friction_coefficient": self.friction_coefficient,
-                "pipe_length_m": self.pipe_length_m, "damping_ratio": self.damping_ratio}
+class CoverageError(RuntimeError):
+    """A run that did not cover its scoring window (ended early without a termination, or an
+    empty window).  The message names the run (controller, scenario, seed)."""
 
 
-SCENARIOS = (
-    Scenario("nominal", 110.0, 100e3),
-    Scenario("low-rpm", 80.0, 100e3),
-    Scenario("high-wob", 100.0, 120e3),
-    Scenario("high-friction", 110.0, 100e3, friction_coefficient=0.05),
-    Scenario("long-string", 110.0, 100e3, pipe_length_m=1200.0),
-    Scenario("unseen-friction", 110.0, 100e3, friction_coefficient=0.06, in_training_range=False),
-    Scenario("unseen-short-string", 90.0, 90e3, pipe_length_m=700.0, damping_ratio=0.0025, in_training_range=False),
-)
-"""The fixed benchmark set (the first five inside the env's randomisation ranges)."""
+class SkipRun(Exception):
+    """A run that cannot be made (e.g. sensor noise for a model that observes the full state)."""
 
 
-def _env_for(kind: str, scenario: Scenario, model_env_id: str | None = None, model_kwargs: dict | None = None):
-    if kind == "model":
-        return gym.make(model_env_id, **(model_kwargs or {}))
-    if kind == "fixed-speed":
-        return gym.make("DrillEnv/StickSlip-v0")
-    return gym.make("DrillEnv/StickSlipTorque-v0", control_dt_s=0.02)
+def run_name(controller, scenario, seed) -> str:
+    sname = getattr(scenario, "name", scenario)
+    return f"run (controller={controller}, scenario={sname}, seed={seed})"
 
 
-def run_episode(env, controller, scenario: Scenario, duration_s: float, seed: int = 0) -> dict:
-    """Drill one scenario; returns the traces (SI) of the episode."""
-    obs, info = env.reset(seed=seed, options=scenario.reset_options())
-    unwrapped = env.unwrapped
-    n_steps = int(round(duration_s / unwrapped.control_dt_s))
-    keys = ("time_s", "bit_speed_rad_s", "surface_speed_rad_s", "surface_torque_n_m", "tob_n_m", "wob_n",
-            "rop_m_per_h", "motor_torque_n_m")
-    traces = {k: np.empty(n_steps) for k in keys}
+def _tolerance(duration_s: float) -> float:
+    return 1e-6 * max(1.0, abs(float(duration_s)))
+
+
+# ------------------------------------------------------------------------------------- protocol
+def run_episode(env, controller, scenario, duration_s: float, seed: int = 0, run: str | None = None) -> dict:
+    """Drill one scenario for ``duration_s`` seconds; returns the traces (SI arrays of
+    :data:`TRACE_KEYS`) and the run's scalars: ``terminated``, ``truncated`` (as the env
+    returned them at the last step), ``twist_off``, ``covered_s`` (the last ``time_s``),
+    ``duration_s``, ``control_dt_s``, the env's target set points and the bit diameter.
+
+    Stops at ``duration_s``, at a termination or at a truncation.  A run that ends short of
+    ``duration_s`` without a termination (a time limit shorter than the duration) raises
+    :class:`CoverageError` naming ``run``."""
+    run = run or run_name(getattr(controller, "name", type(controller).__name__), scenario, seed)
+    duration_s = float(duration_s)
+    if not (math.isfinite(duration_s) and duration_s > 0):
+        raise ValueError(f"{run}: duration_s must be > 0, got {duration_s!r}")
+    options = scenario.reset_options() if hasattr(scenario, "reset_options") else dict(scenario)
+    obs, info = env.reset(seed=int(seed), options=options)
+    u = env.unwrapped
+    dt = float(u.control_dt_s)
+    n_max = int(math.ceil(duration_s / dt - 1e-9))
+    traces = {k: np.empty(n_max) for k in TRACE_KEYS}
     state = None
     episode_start = np.array([True])
     n = 0
-    for _ in range(n_steps):
+    terminated = truncated = twist_off = False
+    for _ in range(n_max):
         action, state = controller.predict(obs, state=state, episode_start=episode_start, deterministic=True)
         episode_start = np.array([False])
         obs, _, terminated, truncated, info = env.step(action)
-        for k in keys:
+        for k in TRACE_KEYS:
             traces[k][n] = info[k]
         n += 1
         if terminated or truncated:
+            twist_off = bool(info.get("twist_off", False)) and bool(terminated)
             break
-    traces = {k: v[:n] for k, v in traces.items()}
-    traces["terminated"] = np.array([n < n_steps])
-    return traces
+    out = {k: v[:n].copy() for k, v in traces.items()}
+    covered = float(out["time_s"][-1]) if n else 0.0
+    out.update({"terminated": bool(terminated), "truncated": bool(truncated), "twist_off": twist_off,
+                "covered_s": covered, "duration_s": duration_s, "control_dt_s": dt,
+                "target_speed_rad_s": float(info.get("target_speed_rad_s", math.nan)),
+                "target_wob_n": float(info.get("target_wob_n", math.nan)),
+                "bit_diameter_m": float(u.base_config.bit.bit_diameter_m)})
+    if not terminated and covered < duration_s - _tolerance(duration_s):
+        raise CoverageError(f"{run} covered {covered:g} s of {duration_s:g} s (truncated={bool(truncated)}, "
+                            f"{n} steps of {dt:g} s): the env ended the episode early; make it with "
+                            f"episode_s >= duration_s and no shorter time limit")
+    return out
 
 
-def metrics_from_traces(traces: dict, bit_diameter_m: float, settle_s: float = 0.0) -> dict:
-    """The benchmark metrics of one episode's traces over time_s >= settle_s."""
-    w = traces["time_s"] >= settle_s - 1e-9
-    if not w.any():
-        w = np.ones_like(traces["time_s"], dtype=bool)
-    m = drilling_metrics(traces["bit_speed_rad_s"][w], traces["tob_n_m"][w], traces["wob_n"][w],
-                         traces["rop_m_per_h"][w] / 3600.0, traces["surface_torque_n_m"][w], bit_diameter_m)
-    return {"stick_slip_severity": m.stick_slip_severity, "stick_fraction": m.stick_fraction,
-            "rop_mean_m_per_h": m.rop_mean_m_per_h, "surface_torque_fluctuation": m.surface_torque_fluctuation,
-            "mse_mpa": m.mse_pa / 1e6}
+def scoring_window(traces: dict, settle_s: float, duration_s: float, run: str = "run") -> np.ndarray:
+    """The boolean mask of ``settle_s <= time_s <= duration_s``; :class:`CoverageError` for a
+    run that was not terminated and covers less than ``duration_s``, or whose window is empty.
+    Never another window."""
+    t = np.asarray(traces["time_s"], dtype=float)
+    terminated = bool(np.asarray(traces.get("terminated", False)))
+    covered = float(t[-1]) if t.size else 0.0
+    tol = _tolerance(duration_s)
+    if not terminated and covered < duration_s - tol:
+        raise CoverageError(f"{run} covered {covered:g} s of {duration_s:g} s without a termination: "
+                            f"it cannot be scored over {settle_s:g}-{duration_s:g} s (no fallback window)")
+    mask = (t >= settle_s - tol) & (t <= duration_s + tol)
+    if not mask.any() and not terminated:
+        raise CoverageError(f"{run}: the scoring window {settle_s:g} <= t <= {duration_s:g} s holds no sample "
+                            f"(covered {covered:g} s)")
+    return mask
 
 
-def _make_controller(name: str, env, scenario: Scenario, model_paths: dict):
-    if name in model_paths:
-        path, vecnorm = model_paths[name]
-        return SB3Policy(path, env=env, vecnormalize_path=vecnorm)
-    return CONTROLLERS[name](env, rpm=scenario.rpm, wob_n=scenario.wob_n)
+def metrics_from_traces(traces: dict, bit_diameter_m: float | None = None, settle_s: float = 20.0,
+                        duration_s: float | None = None, run: str = "run") -> dict:
+    """The benchmark statistics of one run over ``settle_s <= t <= duration_s``
+    (``duration_s`` defaults to the run's recorded ``duration_s``; there is no fallback).
+
+    A terminated run is failed: ``stick_slip_severity`` NaN, the other statistics over the
+    part of the window it covered (NaN when none), ``status`` "twist-off" or "terminated"."""
+    if duration_s is None:
+        if "duration_s" not in traces:
+            raise ValueError(f"{run}: duration_s is needed (the traces do not record it)")
+        duration_s = float(np.asarray(traces["duration_s"]))
+    duration_s, settle_s = float(duration_s), float(settle_s)
+    if bit_diameter_m is None:
+        bit_diameter_m = float(np.asarray(traces["bit_diameter_m"]))
+    w = scoring_window(traces, settle_s, duration_s, run)
+    terminated = bool(np.asarray(traces.get("terminated", False)))
+    twist = bool(np.asarray(traces.get("twist_off", False)))
+    t = np.asarray(traces["time_s"], dtype=float)
+    out = {k: math.nan for k in METRICS}
+    if w.any():
+        g = {k: np.asarray(traces[k], dtype=float)[w] for k in TRACE_KEYS}
+        m = drilling_metrics(g["bit_speed_rad_s"], g["tob_n_m"], g["wob_n"], g["rop_m_per_h"] / 3600.0,
+                             g["surface_torque_n_m"], bit_diameter_m)
+        out.update({"stick_slip_severity": m.stick_slip_severity, "stick_fraction": m.stick_fraction,
+                    "mean_surface_rpm": float(g["surface_speed_rad_s"].mean()) / RPM,
+                    "mean_bit_rpm": m.bit_speed_mean_rad_s / RPM, "mean_wob_n": float(g["wob_n"].mean()),
+                    "rop_mean_m_per_h": m.rop_mean_m_per_h,
+                    "surface_torque_fluctuation": m.surface_torque_fluctuation, "mse_mpa": m.mse_pa / 1e6})
+    if terminated:
+        out["stick_slip_severity"] = math.nan
+    out.update({"twist_off": twist, "terminated": terminated,
+                "truncated": bool(np.asarray(traces.get("truncated", False))),
+                "covered_s": float(t[-1]) if t.size else 0.0, "window_samples": int(w.sum()),
+                "status": (TWIST_OFF if twist else TERMINATED) if terminated else OK})
+    return out
 
 
+# ------------------------------------------------------------------------------------- controllers
+def _accepts(cls, name: str) -> bool:
+    try:
+        params = inspect.signature(cls).parameters
+    except (TypeError, ValueError):
+        return False
+    return name in params or any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
+
+
+def _is_tuning_failure(exc: BaseException) -> bool:
+    tuning_error = getattr(agents, "TuningError", None)
+    if tuning_error is not None:
+        return isinstance(exc, tuning_error)
+    return isinstance(exc, ValueError) and "stable" in str(exc)  # before agents.TuningError exists
+
+
+def scenario_tuning(scenario: Scenario) -> dict:
+    """What a controller is tuned on: the scenario's own string."""
+    return {"pipe_length_m": scenario.pipe_length_m, "damping_ratio": scenario.damping_ratio,
+            "friction_coefficient": scenario.friction_coefficient}
+
+
+def make_controller(name: str, env, scenario: Scenario, factory=None):
+    """``(controller, None)``, or ``(None, reason)`` when no gain keeps the loop stable
+    (``agents.TuningError``, or the tuner's "no ... stable" warning of an older ``agents``).
+    The controller is tuned on the scenario (``scenario=``); a tuned controller class that
+    does not take ``scenario=`` is an error (gains of the nominal string are never used)."""
+    cls = factory if factory is not None else CONTROLLERS[name]
+    kwargs = {"rpm": scenario.rpm, "wob_n": scenario.wob_n}
+    if _accepts(cls, "scenario"):
+        kwargs["scenario"] = scenario_tuning(scenario)
+    elif getattr(cls, "state_size", 1) != 0:  # memoryless ones (fixed speed) have nothing to tune
+        raise RuntimeError(f"{name} ({getattr(cls, '__name__', cls)}) does not take scenario=: it cannot be tuned "
+                           f"on the scenario's string, and gains of the nominal string are not substituted")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            controller = cls(env, **kwargs)
+        except Exception as exc:  # noqa: BLE001 - only tuning failures are results
+            if _is_tuning_failure(exc):
+                return None, f"{type(exc).__name__}: {exc}"
+            raise
+    for w in caught:
+        if issubclass(w.category, RuntimeWarning) and "stable" in str(w.message):
+            return None, f"RuntimeWarning: {w.message}"
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return controller, None
+
+
+def _describe(controller) -> dict:
+    try:
+        return dict(controller.describe())
+    except Exception:  # noqa: BLE001 - a description is informative only
+        return {"controller": type(controller).__name__}
+
+
+# ------------------------------------------------------------------------------------- models
 def _model_entries(models) -> dict:
     entries = {}
     for path in models or ():
@@ -131,6 +282,10 @@ def _model_entries(models) -> dict:
         is_best = os.path.basename(path).startswith("best_model")
         vecnorm = best if is_best and os.path.exists(best) else os.path.join(folder, "vecnormalize.pkl")
         name = f"model:{os.path.basename(folder)}/{os.path.splitext(os.path.basename(path))[0]}"
+        k = 2
+        while name in entries:  # two zips of the same name in folders of the same name
+            name = f"{name}#{k}"
+            k += 1
         entries[name] = (path, vecnorm if os.path.exists(vecnorm) else None)
     return entries
 
@@ -164,130 +319,602 @@ def latest_run_model(prefix: str) -> str:
     raise ValueError(f"no trained model under {prefix}_<n>/ (train first: python -m training.train ...)")
 
 
-def benchmark(controllers=("fixed-speed", "stiff-pi", "soft-speed", "z-torque"), models=(), scenarios=SCENARIOS,
-              duration_s: float = 60.0, out_dir: str = "benchmark", seed: int = 0, log=print,
-              settle_s: float | None = None) -> dict:
-    """Run every controller on every scenario; write the tables, traces and plots; return the summary.
-
-    Metrics cover t >= ``settle_s`` (default a third of the episode: the controller has
-    taken over from the stick-slip it starts in)."""
-    settle_s = duration_s / 3.0 if settle_s is None else float(settle_s)
-    unknown = [c for c in controllers if c not in CONTROLLERS]
-    if unknown:
-        raise ValueError(f"unknown controller(s) {unknown}; known: {sorted(CONTROLLERS)}")
-    if "fixed-speed" not in controllers:
-        controllers = ("fixed-speed",) + tuple(controllers)
-    if not (math.isfinite(duration_s) and duration_s > 0):
-        raise ValueError(f"duration_s must be > 0, got {duration_s!r}")
-    os.makedirs(out_dir, exist_ok=True)
-    model_paths = _model_entries(models)
-    names = list(controllers) + list(model_paths)
-    rows, all_traces = [], {}
-    for scenario in scenarios:
-        for name in names:
-            if name in model_paths:
-                env_id, kwargs = _model_env(model_paths[name][0])
-                env = _env_for("model", scenario, env_id, kwargs)
-            else:
-                env = _env_for(name, scenario)
-            controller = _make_controller(name, env, scenario, model_paths)
-            traces = run_episode(env, controller, scenario, duration_s, seed)
-            bit_d = env.unwrapped.base_config.bit.bit_diameter_m
-            env.close()
-            metrics = metrics_from_traces(traces, bit_d, settle_s)
-            rows.append({"controller": name, "scenario": scenario.name,
-                         "in_training_range": scenario.in_training_range, **metrics})
-            for k, v in traces.items():
-                all_traces[f"{name}|{scenario.name}|{k}"] = v
-            log(f"{scenario.name:>20} {name:>28}: SSI {metrics['stick_slip_severity']:.3f}, "
-                f"ROP {metrics['rop_mean_m_per_h']:.2f} m/h")
-    np.savez_compressed(os.path.join(out_dir, "traces.npz"), **all_traces)
-    with open(os.path.join(out_dir, "results.csv"), "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    summary = summarize(rows, names)
-    _write_summary(summary, out_dir)
-    _plot_traces(all_traces, names, scenarios, out_dir, duration_s)
-    return summary
+def _env_setting(env_id: str, kwargs: dict, key: str, default):
+    if key in kwargs:
+        return kwargs[key]
+    spec = gym.spec(env_id)
+    return (spec.kwargs or {}).get(key, default)
 
 
-def summarize(rows: list[dict], names: list[str]) -> dict:
-    """Mean of each metric over scenarios per controller, and its change against fixed-speed (%)."""
-    out = {}
-    for name in names:
-        mine = [r for r in rows if r["controller"] == name]
-        out[name] = {m: float(np.mean([r[m] for r in mine])) for m in METRICS}
-    base = out["fixed-speed"]
-    for name in names:
-        for m in METRICS:
-            ref = base[m]
-            out[name][f"{m}_change_pct"] = 100.0 * (out[name][m] - ref) / abs(ref) if ref else float("nan")
+def env_task(env_id: str, kwargs: dict | None = None) -> str:
+    """"rop" or "set-point": the task of an env id (with kwargs)."""
+    return _env_setting(env_id, dict(kwargs or {}), "task", "rop")
+
+
+# ------------------------------------------------------------------------------------- runs
+@dataclass
+class RunSpec:
+    """One run: what to build and drive (picklable, for worker processes)."""
+
+    label: str
+    kind: str  # "classical" or "model"
+    name: str  # CONTROLLERS key, or the model label
+    scenario: Scenario
+    seed: int
+    duration_s: float
+    settle_s: float
+    env_id: str
+    env_kwargs: dict = field(default_factory=dict)
+    model_path: str | None = None
+    vecnormalize: str | None = None
+    operating_point_of: str | None = None
+    trace: str = ""
+
+
+def _classical_mode(cls) -> str:
+    modes = tuple(getattr(cls, "supported_control_modes", ("speed", "torque")))
+    return "torque" if "torque" in modes else "speed"
+
+
+def make_env(spec: RunSpec, factory=None):
+    """The env of one run: ``episode_s = duration_s``; sensor noise on an observe="surface" env;
+    classical controllers in their control mode at a 0.02 s control period."""
+    kw = dict(spec.env_kwargs)
+    kw["episode_s"] = spec.duration_s
+    observe = _env_setting(spec.env_id, kw, "observe", "full")
+    noise = spec.scenario.sensor_noise
+    if spec.kind == "classical":
+        kw["control_mode"] = _classical_mode(factory if factory is not None else CONTROLLERS[spec.name])
+        dt = _env_setting(spec.env_id, kw, "control_dt_s", None)
+        if dt is None or float(dt) > CLASSICAL_DT_S:
+            kw["control_dt_s"] = CLASSICAL_DT_S
+    if noise > 0 or observe == "surface":
+        if observe != "surface" and spec.kind == "model":
+            raise SkipRun(f"sensor_noise {noise:g} needs an observe='surface' env; the model observes "
+                          f"{observe!r} ({spec.env_id})")
+        kw["observe"] = "surface"
+        kw["sensor_noise"] = noise
+    env = gym.make(spec.env_id, **kw)
+    if spec.kind == "classical" and float(env.unwrapped.control_dt_s) > CLASSICAL_DT_S + 1e-12:
+        env.close()
+        kw["control_dt_s"] = CLASSICAL_DT_S
+        env = gym.make(spec.env_id, **kw)
+    return env, kw
+
+
+def _null_metrics() -> dict:
+    out = {k: math.nan for k in METRICS}
+    out.update({"twist_off": False, "terminated": False, "truncated": False, "covered_s": math.nan,
+                "window_samples": 0})
     return out
 
 
-def _write_summary(summary: dict, out_dir: str) -> None:
-    header = ["controller"] + [m for m in METRICS] + [f"{m}_change_pct" for m in METRICS]
-    with open(os.path.join(out_dir, "summary.csv"), "w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(header)
-        for name, vals in summary.items():
-            writer.writerow([name] + [vals[h] for h in header[1:]])
-    labels = {"stick_slip_severity": "SSI", "stick_fraction": "stick fraction", "rop_mean_m_per_h": "ROP (m/h)",
-              "surface_torque_fluctuation": "torque fluctuation", "mse_mpa": "MSE (MPa)"}
-    lines = ["| controller | " + " | ".join(labels[m] for m in METRICS) + " |",
-             "|---|" + "---|" * len(METRICS)]
-    for name, vals in summary.items():
-        cells = []
-        for m in METRICS:
-            change = vals[f"{m}_change_pct"]
-            cells.append(f"{vals[m]:.3f}" + ("" if name == "fixed-speed" or not math.isfinite(change) else f" ({change:+.0f} %)"))
-        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+def execute(spec: RunSpec, factory=None) -> tuple[dict, dict | None]:
+    """Make, drive and score one run: ``(row, traces)`` (traces None when nothing ran)."""
+    name = run_name(spec.label, spec.scenario, spec.seed)
+    row = {"controller": spec.label, "scenario": spec.scenario.as_dict(), "scenario_name": spec.scenario.name,
+           "seed": int(spec.seed)}
+    base = {"target_rpm": spec.scenario.rpm, "target_wob_n": spec.scenario.wob_n, "env_id": spec.env_id,
+            "control_mode": None, "duration_s": spec.duration_s, "settle_s": spec.settle_s, "trace": None,
+            "operating_point_of": spec.operating_point_of}
+    try:
+        env, kw = make_env(spec, factory)
+    except SkipRun as exc:
+        row.update(_null_metrics(), status=SKIPPED, tuning=str(exc), **base)
+        return row, None
+    try:
+        base["control_mode"] = env.unwrapped.control_mode
+        if spec.kind == "model":
+            controller = SB3Policy(spec.model_path, env=env, vecnormalize_path=spec.vecnormalize)
+            reason = None
+        else:
+            controller, reason = make_controller(spec.name, env, spec.scenario, factory)
+        if controller is None:
+            row.update(_null_metrics(), status=NO_GAIN, tuning=reason, **base)
+            return row, None
+        traces = run_episode(env, controller, spec.scenario, spec.duration_s, spec.seed, run=name)
+    finally:
+        env.close()
+    traces["settle_s"] = spec.settle_s
+    metrics = metrics_from_traces(traces, settle_s=spec.settle_s, duration_s=spec.duration_s, run=name)
+    base["target_rpm"] = traces["target_speed_rad_s"] / RPM
+    base["target_wob_n"] = traces["target_wob_n"]
+    base["trace"] = spec.trace
+    row.update(metrics, tuning=_describe(controller), **base)
+    row["rpm_error"] = row["mean_surface_rpm"] - row["target_rpm"]
+    row["wob_error_n"] = row["mean_wob_n"] - row["target_wob_n"]
+    return row, traces
+
+
+def _execute_packed(spec: RunSpec):
+    t0 = time.perf_counter()
+    row, traces = execute(spec)
+    return row, traces, time.perf_counter() - t0
+
+
+# ------------------------------------------------------------------------------------- statistics
+def _quantile(sorted_or_not, q: float) -> float:
+    """A linear-interpolation quantile that keeps +inf (a failure) instead of NaN."""
+    s = np.sort(np.asarray(sorted_or_not, dtype=float))
+    if s.size == 0:
+        return math.nan
+    pos = q * (s.size - 1)
+    lo, hi = int(math.floor(pos)), int(math.ceil(pos))
+    a, b = s[lo], s[hi]
+    frac = pos - lo
+    if frac == 0.0 or a == b:
+        return float(a)
+    if math.isinf(b):
+        return math.inf
+    return float(a + (b - a) * frac)
+
+
+def iqm(values, axis=-1):
+    """Interquartile mean: the mean of the middle half (``int(n / 4)`` cut off each end, as
+    ``scipy.stats.trim_mean(x, 0.25)``); +inf entries (failures) rank worst."""
+    x = np.sort(np.asarray(values, dtype=float), axis=axis)
+    n = x.shape[axis]
+    k = int(0.25 * n)
+    return np.take(x, np.arange(k, n - k), axis=axis).mean(axis=axis)
+
+
+def _median(x, axis=-1):
+    return np.median(x, axis=axis)
+
+
+def _mean(x, axis=-1):
+    return np.mean(x, axis=axis)
+
+
+def bootstrap_ci(values, stat=_median, n_boot: int = N_BOOT, level: float = 0.95, seed: int = BOOT_SEED):
+    """(low, high) percentile bootstrap interval of ``stat`` (``stat(samples, axis=-1)``)
+    over resamples of ``values`` with replacement (numpy, fixed seed)."""
+    x = np.asarray(values, dtype=float).ravel()
+    if x.size == 0:
+        return (math.nan, math.nan)
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, x.size, size=(n_boot, x.size))
+    s = stat(x[idx], axis=-1)
+    alpha = (1.0 - level) / 2.0
+    return (_quantile(s, alpha), _quantile(s, 1.0 - alpha))
+
+
+def _ssi_rank(row) -> float | None:
+    """SSI as the statistics count it: a failure is +inf, a run that did not happen is None."""
+    if row["status"] in FAILED:
+        return math.inf
+    if row["status"] != OK:
+        return None
+    return float(row["stick_slip_severity"])
+
+
+def _group_stats(rows: list[dict]) -> dict:
+    ranked = [v for v in (_ssi_rank(r) for r in rows) if v is not None]
+    done = [r for r in rows if r["status"] == OK]
+    ssi_done = [float(r["stick_slip_severity"]) for r in done if math.isfinite(r["stick_slip_severity"])]
+
+    def mean_of(key):
+        vals = [float(r[key]) for r in done if r[key] is not None and math.isfinite(r[key])]
+        return float(np.mean(vals)) if vals else math.nan
+
+    rpm_err = [abs(r["rpm_error"]) for r in done if math.isfinite(r["rpm_error"])]
+    wob_err = [abs(r["wob_error_n"]) for r in done if math.isfinite(r["wob_error_n"])]
+    return {
+        "runs": len(rows), "completed": len(done),
+        "twist_offs": sum(1 for r in rows if r["status"] == TWIST_OFF),
+        "failures": sum(1 for r in rows if r["status"] in FAILED),
+        "no_stable_gain": sum(1 for r in rows if r["status"] == NO_GAIN),
+        "skipped": sum(1 for r in rows if r["status"] == SKIPPED),
+        "median_ssi": float(np.median(ranked)) if ranked else math.nan,
+        "median_ssi_ci": list(bootstrap_ci(ranked, _median)),
+        "mean_ssi": float(np.mean(ssi_done)) if ssi_done else math.nan,
+        "mean_ssi_ci": list(bootstrap_ci(ssi_done, _mean)),
+        "stick_fraction": mean_of("stick_fraction"),
+        "mean_surface_rpm": mean_of("mean_surface_rpm"), "mean_bit_rpm": mean_of("mean_bit_rpm"),
+        "target_rpm": mean_of("target_rpm"), "mean_wob_n": mean_of("mean_wob_n"),
+        "target_wob_n": mean_of("target_wob_n"), "rop_mean_m_per_h": mean_of("rop_mean_m_per_h"),
+        "max_abs_rpm_error": max(rpm_err) if rpm_err else math.nan,
+        "max_abs_wob_error_n": max(wob_err) if wob_err else math.nan,
+    }
+
+
+def _ordered(values):
+    seen = []
+    for v in values:
+        if v not in seen:
+            seen.append(v)
+    return seen
+
+
+def summarize(rows: list[dict], model_labels=(), model_group: str = "models") -> dict:
+    """Per-scenario and aggregate statistics, summary lines and (several models) the model
+    group's IQM of per-model median SSI."""
+    controllers = _ordered(r["controller"] for r in rows)
+    scenarios = _ordered(r["scenario_name"] for r in rows)
+    per_scenario = []
+    for s in scenarios:
+        for c in controllers:
+            mine = [r for r in rows if r["scenario_name"] == s and r["controller"] == c]
+            if mine:
+                per_scenario.append({"scenario": s, "controller": c, **_group_stats(mine)})
+    aggregate = {}
+    for c in controllers:
+        mine = [r for r in rows if r["controller"] == c]
+        stats = _group_stats(mine)
+        cells = [p for p in per_scenario if p["controller"] == c]
+        stats["n_scenarios"] = len(cells)
+        stats["scenarios_ssi_below_0_2"] = [p["scenario"] for p in cells if p["median_ssi"] < SSI_GOOD]
+        stats["scenarios_ssi_above_0_5"] = [p["scenario"] for p in cells if p["median_ssi"] > SSI_BAD]
+        stats["scenarios_no_stable_gain"] = [p["scenario"] for p in cells if p["no_stable_gain"]]
+        stats["scenarios_failed"] = [p["scenario"] for p in cells if p["failures"]]
+        worst = max((p for p in cells if math.isfinite(p["max_abs_rpm_error"])),
+                    key=lambda p: p["max_abs_rpm_error"], default=None)
+        stats["worst_rpm_error_scenario"] = worst["scenario"] if worst else None
+        aggregate[c] = stats
+    out = {"per_scenario": per_scenario, "aggregate": aggregate}
+    zt = aggregate.get("z-torque")
+    out["z_torque_above_0_5"] = zt["scenarios_ssi_above_0_5"] if zt else None
+    out["no_stable_gain"] = {c: a["scenarios_no_stable_gain"] for c, a in aggregate.items()
+                             if a["scenarios_no_stable_gain"]}
+    models = [m for m in model_labels if m in aggregate]
+    if len(models) >= 2:
+        medians = np.array([aggregate[m]["median_ssi"] for m in models])
+        out["model_group"] = {"name": model_group, "models": models, "per_model_median_ssi": medians.tolist(),
+                              "iqm_median_ssi": float(iqm(medians)), "iqm_median_ssi_ci": list(bootstrap_ci(medians, iqm))}
+    out["summary"] = summary_lines(out)
+    return out
+
+
+def _f(x, digits=3) -> str:
+    if x is None:
+        return "-"
+    if isinstance(x, float) and math.isinf(x):
+        return "fail"
+    if isinstance(x, float) and math.isnan(x):
+        return "-"
+    return f"{x:.{digits}f}"
+
+
+def _ci(stat, ci, digits=3) -> str:
+    if stat is None or (isinstance(stat, float) and math.isnan(stat)):
+        return "-"
+    return f"{_f(stat, digits)} [{_f(ci[0], digits)}, {_f(ci[1], digits)}]"
+
+
+def summary_lines(summary: dict) -> list[str]:
+    lines = []
+    for c, a in summary["aggregate"].items():
+        good = a["scenarios_ssi_below_0_2"]
+        line = (f"{c}: SSI < {SSI_GOOD} in {len(good)}/{a['n_scenarios']} scenarios; twist-offs {a['twist_offs']}/"
+                f"{a['runs']} runs")
+        if a["failures"] > a["twist_offs"]:
+            line += f", other terminations {a['failures'] - a['twist_offs']}"
+        if a["no_stable_gain"]:
+            line += f"; no stable gain in {len(a['scenarios_no_stable_gain'])} scenarios"
+        if a["skipped"]:
+            line += f"; {a['skipped']} runs skipped"
+        line += f"; rpm error max |mean surface rpm - target| {_f(a['max_abs_rpm_error'], 2)} rpm"
+        if a["worst_rpm_error_scenario"]:
+            line += f" ({a['worst_rpm_error_scenario']})"
+        lines.append(line)
+    zt = summary.get("z_torque_above_0_5")
+    if zt is not None:
+        lines.append(f"z-torque SSI > {SSI_BAD} in {len(zt)} scenarios" + (f": {', '.join(zt)}" if zt else ""))
+    for c, names in summary.get("no_stable_gain", {}).items():
+        lines.append(f"{c}: no stable gain in {', '.join(names)}")
+    g = summary.get("model_group")
+    if g:
+        lines.append(f"model group {g['name']} ({len(g['models'])} models): IQM of per-model median SSI "
+                     f"{_ci(g['iqm_median_ssi'], g['iqm_median_ssi_ci'])}")
+    return lines
+
+
+PER_SCENARIO_HEADER = ("scenario", "controller", "runs", "median SSI [95% CI]", "mean SSI [95% CI]",
+                       "stick fraction", "surface rpm (set)", "bit rpm", "WOB kN (set)", "twist-offs", "ROP m/h",
+                       "note")
+
+
+def _note(p) -> str:
+    notes = []
+    if p["no_stable_gain"]:
+        notes.append(NO_GAIN)
+    if p["failures"] > p["twist_offs"]:
+        notes.append(f"{p['failures'] - p['twist_offs']} terminated")
+    if p["skipped"]:
+        notes.append(f"{p['skipped']} skipped")
+    return "; ".join(notes)
+
+
+def per_scenario_markdown(summary: dict) -> str:
+    lines = ["| " + " | ".join(PER_SCENARIO_HEADER) + " |", "|" + "---|" * len(PER_SCENARIO_HEADER)]
+    for p in summary["per_scenario"]:
+        cells = [p["scenario"], p["controller"], str(p["runs"]), _ci(p["median_ssi"], p["median_ssi_ci"]),
+                 _ci(p["mean_ssi"], p["mean_ssi_ci"]), _f(p["stick_fraction"]),
+                 f"{_f(p['mean_surface_rpm'], 1)} ({_f(p['target_rpm'], 1)})", _f(p["mean_bit_rpm"], 1),
+                 f"{_f(p['mean_wob_n'] / 1e3, 1)} ({_f(p['target_wob_n'] / 1e3, 1)})",
+                 f"{p['twist_offs']}/{p['runs']}", _f(p["rop_mean_m_per_h"], 2), _note(p)]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+AGGREGATE_HEADER = ("controller", "runs", "median SSI [95% CI]", "mean SSI [95% CI]", "stick fraction",
+                    "max abs rpm error", "max abs WOB error kN", "twist-offs", "no stable gain", "ROP m/h")
+
+
+def aggregate_markdown(summary: dict) -> str:
+    lines = ["| " + " | ".join(AGGREGATE_HEADER) + " |", "|" + "---|" * len(AGGREGATE_HEADER)]
+    for c, a in summary["aggregate"].items():
+        cells = [c, str(a["runs"]), _ci(a["median_ssi"], a["median_ssi_ci"]), _ci(a["mean_ssi"], a["mean_ssi_ci"]),
+                 _f(a["stick_fraction"]), _f(a["max_abs_rpm_error"], 2), _f(a["max_abs_wob_error_n"] / 1e3, 2),
+                 f"{a['twist_offs']}/{a['runs']}", f"{len(a['scenarios_no_stable_gain'])}/{a['n_scenarios']} scen.",
+                 _f(a["rop_mean_m_per_h"], 2)]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+# ------------------------------------------------------------------------------------- the benchmark
+def _json_safe(x):
+    if isinstance(x, dict):
+        return {str(k): _json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_safe(v) for v in x]
+    if isinstance(x, (bool, np.bool_)):
+        return bool(x)
+    if isinstance(x, (int, np.integer)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        return float(x) if math.isfinite(x) else None
+    if isinstance(x, np.ndarray):
+        return _json_safe(x.tolist())
+    return x
+
+
+CSV_KEYS = ("controller", "scenario_name", *SCENARIO_KEYS, "seed", "status", *METRICS, "twist_off", "terminated",
+            "truncated", "covered_s", "window_samples", "target_rpm", "target_wob_n", "rpm_error", "wob_error_n",
+            "duration_s", "settle_s", "env_id", "control_mode", "operating_point_of", "trace", "tuning")
+
+
+def _csv_row(row) -> dict:
+    out = {k: row.get(k) for k in CSV_KEYS if k not in SCENARIO_KEYS}
+    out.update(row["scenario"])
+    out["tuning"] = json.dumps(_json_safe(row.get("tuning")))
+    return out
+
+
+def write_reports(result: dict, traces: dict, out_dir: str) -> None:
+    """rows.csv, traces.npz, per_scenario.md, aggregate.md, summary.md, results.json."""
+    os.makedirs(out_dir, exist_ok=True)
+    with open(os.path.join(out_dir, "rows.csv"), "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(CSV_KEYS))
+        writer.writeheader()
+        for row in result["rows"]:
+            writer.writerow(_csv_row(row))
+    flat = {}
+    for trace, tr in traces.items():
+        for k, v in tr.items():
+            flat[f"{trace}.{k}"] = np.asarray(v)
+    np.savez_compressed(os.path.join(out_dir, "traces.npz"), **flat)
+    with open(os.path.join(out_dir, "per_scenario.md"), "w") as fh:
+        fh.write(per_scenario_markdown(result))
+    with open(os.path.join(out_dir, "aggregate.md"), "w") as fh:
+        fh.write(aggregate_markdown(result))
     with open(os.path.join(out_dir, "summary.md"), "w") as fh:
-        fh.write("\n".join(lines) + "\n")
+        fh.write(summary_markdown(result))
+    with open(os.path.join(out_dir, "results.json"), "w") as fh:
+        json.dump(_json_safe(result), fh, indent=1, allow_nan=False)
 
 
-def _plot_traces(traces: dict, names, scenarios, out_dir: str, duration_s: float) -> None:
-    from matplotlib.figure import Figure
+def summary_markdown(result: dict) -> str:
+    cfg = result.get("config", {})
+    head = (f"Benchmark on {cfg.get('env_id')}: {cfg.get('n_scenarios')} scenarios x seeds {cfg.get('seeds')}, "
+            f"{_f(cfg.get('duration_s'), 0)} s per run scored over {_f(cfg.get('settle_s'), 0)}-"
+            f"{_f(cfg.get('duration_s'), 0)} s (long runs scaled). A twist-off counts as SSI = inf (\"fail\") in "
+            f"medians and intervals; means are over completed runs.\n\n")
+    return head + aggregate_markdown(result) + "\n" + "\n".join(f"- {line}" for line in result["summary"]) + "\n"
 
+
+def _log_stderr(*args):
+    print(*args, file=sys.stderr, flush=True)
+
+
+def benchmark(controllers=DEFAULT_CONTROLLERS, models=(), scenarios=None, duration_s: float = 60.0,
+              out_dir: str | None = "benchmark", seed: int = 0, log=_log_stderr, settle_s: float = 20.0,
+              seeds: int = 3, env_id: str = DEFAULT_ENV, model_group: str = "models", jobs: int = 1,
+              operating_point: bool = True, factories: dict | None = None) -> dict:
+    """Run every controller and model on every scenario and seed; write the reports to
+    ``out_dir`` (None: write nothing; the traces go to ``out_dir/traces.npz`` only); return
+    ``{"rows", "per_scenario", "aggregate", "summary", "config", ...}`` (what ``--json`` prints).
+
+    ``controllers``: names of :data:`agents.CONTROLLERS` (or of ``factories``, a mapping
+    name -> controller class taking ``(env, rpm=, wob_n=, scenario=)``, for tests).
+    ``scenarios``: :class:`~training.suites.Scenario` s (default the held-out suite); each
+    runs ``duration_s * duration_scale`` seconds, scored after ``settle_s * settle_scale``."""
+    t_start = time.perf_counter()
+    factories = dict(factories or {})
+    controllers = tuple(controllers or ())
+    unknown = [c for c in controllers if c not in CONTROLLERS and c not in factories]
+    if unknown:
+        raise ValueError(f"unknown controller(s) {unknown}; known: {sorted(CONTROLLERS)}")
+    scenarios = tuple(HELDOUT if scenarios is None else scenarios)
+    if not scenarios:
+        raise ValueError("no scenario to run")
+    names = [s.name for s in scenarios]
+    if len(set(names)) != len(names):
+        raise ValueError(f"scenario names must be unique, got {names}")
+    duration_s, settle_s = float(duration_s), float(settle_s)
+    if not (math.isfinite(duration_s) and duration_s > 0):
+        raise ValueError(f"duration_s must be > 0, got {duration_s!r}")
+    if not (math.isfinite(settle_s) and 0 <= settle_s < duration_s):
+        raise ValueError(f"settle_s must be in [0, duration_s = {duration_s:g}), got {settle_s!r}")
+    if int(seeds) < 1:
+        raise ValueError(f"seeds must be >= 1, got {seeds!r}")
+    gym.spec(env_id)  # an unknown id fails here, before any run
+    seed_list = [int(seed) + k for k in range(int(seeds))]
+    model_paths = _model_entries(models)
+    if not controllers and not model_paths:
+        raise ValueError("nothing to benchmark: give --controllers and/or --model")
+    model_envs = {m: _model_env(p) for m, (p, _) in model_paths.items()}
+
+    specs = []
+
+    def add(label, kind, name, scenario, s, env, kwargs=None, path=None, vecnorm=None, op_of=None):
+        d, st = scenario.timing(duration_s, settle_s)
+        specs.append(RunSpec(label, kind, name, scenario, s, d, st, env, dict(kwargs or {}), path, vecnorm, op_of,
+                             trace=f"r{len(rows_done) + len(specs):04d}"))
+
+    rows_done: list = []
     for scenario in scenarios:
-        fig = Figure(figsize=(12.0, 6.5), layout="constrained")
-        axes = fig.subplots(2, len(names), sharex=True, sharey="row", squeeze=False)
-        for j, name in enumerate(names):
-            t = traces[f"{name}|{scenario.name}|time_s"]
-            axes[0, j].plot(t, traces[f"{name}|{scenario.name}|bit_speed_rad_s"] / RPM, lw=0.8, label="bit")
-            axes[0, j].plot(t, traces[f"{name}|{scenario.name}|surface_speed_rad_s"] / RPM, lw=0.8, label="surface")
-            axes[1, j].plot(t, traces[f"{name}|{scenario.name}|surface_torque_n_m"] / 1e3, lw=0.8)
-            axes[0, j].set_title(name, fontsize=9)
-            axes[1, j].set_xlabel("time (s)")
-        axes[0, 0].set_ylabel("speed (rpm)")
-        axes[1, 0].set_ylabel("surface torque (kN m)")
-        axes[0, 0].legend(fontsize=7)
-        fig.suptitle(f"scenario {scenario.name}")
-        fig.savefig(os.path.join(out_dir, f"traces_{scenario.name}.png"), dpi=90)
+        for s in seed_list:
+            for c in controllers:
+                add(c, "classical", c, scenario, s, env_id)
+            for m, (path, vecnorm) in model_paths.items():
+                mid, mkw = model_envs[m]
+                add(m, "model", m, scenario, s, mid, mkw, path, vecnorm)
+    all_traces: dict = {}
+    n_total = [len(specs)]
+
+    def run_all(batch):
+        results = []
+        can_fork = jobs > 1 and not factories and len(batch) > 1
+        if can_fork:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            with ProcessPoolExecutor(max_workers=int(jobs), mp_context=multiprocessing.get_context("spawn")) as pool:
+                for spec, (row, traces, wall) in zip(batch, pool.map(_execute_packed, batch)):
+                    results.append((spec, row, traces, wall))
+                    _log_run(log, len(rows_done) + len(results), n_total[0], spec, row, wall)
+        else:
+            for spec in batch:
+                t0 = time.perf_counter()
+                row, traces = execute(spec, factories.get(spec.name) if spec.kind == "classical" else None)
+                wall = time.perf_counter() - t0
+                results.append((spec, row, traces, wall))
+                _log_run(log, len(rows_done) + len(results), n_total[0], spec, row, wall)
+        for spec, row, traces, _ in results:
+            rows_done.append(row)
+            if traces is not None:
+                all_traces[spec.trace] = traces
+
+    run_all(specs)
+
+    # operating point of ROP-task models: fixed-speed and z-torque at the policy's mean rpm and WOB
+    op_models = [m for m in model_paths if env_task(*model_envs[m]) == "rop"] if operating_point else []
+    op_controllers = [c for c in ("fixed-speed", "z-torque") if c in CONTROLLERS or c in factories]
+    if op_models and op_controllers:
+        specs = []
+        for m in op_models:
+            suffix = "@policy-op" if len(op_models) == 1 else f"@policy-op:{m}"
+            for scenario in scenarios:
+                done = [r for r in rows_done if r["controller"] == m and r["scenario_name"] == scenario.name
+                        and r["status"] == OK]
+                if not done:
+                    log(f"{scenario.name}: {m} completed no run; no operating-point rows")
+                    continue
+                op = scenario.with_set_points(float(np.mean([r["mean_surface_rpm"] for r in done])),
+                                              float(np.mean([r["mean_wob_n"] for r in done])))
+                for s in seed_list:
+                    for c in op_controllers:
+                        add(c + suffix, "classical", c, op, s, env_id, op_of=m)
+        n_total[0] += len(specs)
+        run_all(specs)
+
+    summary = summarize(rows_done, list(model_paths), model_group)
+    result = {"rows": rows_done, **summary,
+              "config": {"env_id": env_id, "controllers": list(controllers), "models": list(model_paths),
+                         "duration_s": duration_s, "settle_s": settle_s, "seeds": seed_list,
+                         "n_scenarios": len(scenarios), "scenarios": [s.to_json() for s in scenarios],
+                         "bootstrap": {"n": N_BOOT, "seed": BOOT_SEED, "level": 0.95}},
+              "wall_s": time.perf_counter() - t_start}
+    if out_dir is not None:
+        write_reports(result, all_traces, out_dir)
+    return result
+
+
+def _log_run(log, i, n, spec, row, wall):
+    ssi = row.get("stick_slip_severity")
+    log(f"[{i}/{n}] {spec.scenario.name:>28} {spec.label:>22} seed {spec.seed}: {row['status']:>9}, "
+        f"SSI {_f(ssi)}, surface {_f(row.get('mean_surface_rpm'), 1)}/{_f(row.get('target_rpm'), 1)} rpm, "
+        f"{wall:.1f} s")
+
+
+# ------------------------------------------------------------------------------------- CLI
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m training.evaluate",
+                                description="Benchmark controllers and trained policies on drilling scenarios.")
+    p.add_argument("--env", default=DEFAULT_ENV, help=f"env id (default {DEFAULT_ENV})")
+    p.add_argument("--model", nargs="+", action="extend", default=[], metavar="ZIP",
+                   help="saved SB3 model zip(s) (vecnormalize.pkl and config.yml beside)")
+    p.add_argument("--latest-run", nargs="+", action="extend", default=[], metavar="PREFIX",
+                   help="the best model of the newest run PREFIX_<n> (e.g. logs/ppo/DrillEnv_StickSlip-v0)")
+    p.add_argument("--model-group", default="models", metavar="NAME", help="label of the --model group")
+    p.add_argument("--controllers", nargs="*", default=list(DEFAULT_CONTROLLERS), metavar="NAME",
+                   help=f"classical controllers (of {', '.join(sorted(CONTROLLERS))}; none: models only)")
+    p.add_argument("--scenario", nargs="+", action="extend", default=[], metavar="KEY=VALUE[,KEY=VALUE...]",
+                   help=f"a scenario (keys {', '.join(SCENARIO_KEYS)}; missing ones nominal)")
+    p.add_argument("--suite", choices=sorted(SUITES), default=None,
+                   help="a named suite (default heldout when no --scenario is given)")
+    p.add_argument("--duration-s", type=float, default=60.0)
+    p.add_argument("--settle-s", type=float, default=20.0)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seeds", type=int, default=3, help="runs seeds seed .. seed + K - 1")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout (logs on stderr)")
+    p.add_argument("--out", default="benchmark")
+    p.add_argument("--jobs", type=int, default=1, help="worker processes")
+    p.add_argument("--no-operating-point", action="store_true",
+                   help="no fixed-speed/z-torque runs at a ROP-task policy's operating point")
+    return p
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description="Benchmark controllers and trained policies on drilling scenarios.")
-    parser.add_argument("--controllers", nargs="*", default=["fixed-speed", "stiff-pi", "soft-speed", "z-torque"],
-                        choices=sorted(CONTROLLERS))
-    parser.add_argument("--model", nargs="*", default=[], help="saved SB3 model zip(s) (vecnormalize.pkl beside)")
-    parser.add_argument("--latest-run", nargs="*", default=[], metavar="PREFIX",
-                        help="the best model of the newest run PREFIX_<n> (e.g. logs/ppo/DrillEnv_StickSlip-v0)")
-    parser.add_argument("--duration-s", type=float, default=60.0)
-    parser.add_argument("--out", default="benchmark")
-    parser.add_argument("--seed", type=int, default=0)
+    parser = build_parser()
     args = parser.parse_args(argv)
+    unknown = [c for c in args.controllers if c not in CONTROLLERS]
+    if unknown:
+        parser.error(f"unknown controller(s) {unknown}; known: {sorted(CONTROLLERS)}")
+    scenarios = []
+    for spec in args.scenario:
+        try:
+            scenarios.append(parse_scenario(spec))
+        except ScenarioError as exc:
+            parser.error(f"--scenario {spec!r}: {exc}")
+    if args.suite is not None or not scenarios:
+        scenarios = list(SUITES[args.suite or "heldout"]) + scenarios
+    if not (math.isfinite(args.duration_s) and args.duration_s > 0):
+        parser.error(f"--duration-s must be > 0, got {args.duration_s!r}")
+    if not (math.isfinite(args.settle_s) and 0 <= args.settle_s < args.duration_s):
+        parser.error(f"--settle-s must be in [0, --duration-s), got {args.settle_s!r}")
+    if args.seeds < 1:
+        parser.error(f"--seeds must be >= 1, got {args.seeds}")
+    if args.jobs < 1:
+        parser.error(f"--jobs must be >= 1, got {args.jobs}")
     try:
-        models = list(args.model) + [latest_run_model(prefix) for prefix in args.latest_run]
-        summary = benchmark(args.controllers, models, duration_s=args.duration_s, out_dir=args.out, seed=args.seed)
+        gym.spec(args.env)
+    except Exception as exc:  # noqa: BLE001 - gymnasium's errors for unknown ids vary
+        parser.error(f"--env {args.env!r}: {exc}")
+    stdout = sys.stdout
+    try:
+        with contextlib.redirect_stdout(sys.stderr):  # stdout is for the tables / the JSON only
+            models = list(args.model) + [latest_run_model(prefix) for prefix in args.latest_run]
+            result = benchmark(args.controllers, models, scenarios, duration_s=args.duration_s, out_dir=args.out,
+                               seed=args.seed, settle_s=args.settle_s, seeds=args.seeds, env_id=args.env,
+                               model_group=args.model_group, jobs=args.jobs,
+                               operating_point=not args.no_operating_point)
+    except CoverageError as exc:
+        parser.exit(1, f"evaluate: error: {exc}\n")
     except (ValueError, OSError) as exc:
         parser.exit(2, f"evaluate: error: {exc}\n")
-    with open(os.path.join(args.out, "summary.md")) as fh:
-        print(fh.read())
-    print(f"tables, traces and plots written to {args.out}")
-    del summary
+    if args.json:
+        stdout.write(json.dumps(_json_safe(result), allow_nan=False) + "\n")
+    else:
+        stdout.write(summary_markdown(result) + f"\nreports written to {args.out}\n")
+    stdout.flush()
     return 0
+
+
+__all__ = ["CoverageError", "DEFAULT_CONTROLLERS", "DEFAULT_ENV", "HELDOUT", "QUICK", "SCENARIOS", "SUITES",
+           "Scenario", "benchmark", "bootstrap_ci", "iqm", "latest_run_model", "main", "make_controller",
+           "metrics_from_traces", "parse_scenario", "run_episode", "scoring_window", "summarize"]
 
 
 if __name__ == "__main__":

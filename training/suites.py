@@ -1,0 +1,198 @@
+"""Benchmark scenarios: the :class:`Scenario` record, ``KEY=VALUE`` parsing and the named suites.
+
+A scenario is seven values (any left out take the nominal scenario's):
+
+| key | nominal | meaning |
+|---|---|---|
+| rpm | 110 | speed set point (rpm) |
+| wob_n | 100e3 | WOB set point (N) |
+| friction_coefficient | 0.04 | bit-rock friction coefficient mu_k |
+| pipe_length_m | 1000 | drill-pipe length (m; 200 m of collar below) |
+| damping_ratio | 0.005 | modal damping ratio |
+| initial_state | stick-slip | "stick-slip" (after the env's warm-up) or "steady" |
+| sensor_noise | 0 | relative std of the surface-signal noise (an observe="surface" env) |
+
+plus how long it runs relative to the benchmark's ``--duration-s`` / ``--settle-s``
+(``duration_scale``, ``settle_scale``: the long runs are 5 x 60 s, scored after 3 x 20 s).
+
+Suites: ``heldout`` (:data:`HELDOUT`, 29 scenarios: single and combined changes of friction,
+string length, damping, set points including the low-rpm / high-WOB corner, sensor noise,
+steady starts, two long runs) and ``quick`` (:data:`QUICK`, 4 scenarios for tests).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, replace
+
+SCENARIO_KEYS = ("rpm", "wob_n", "friction_coefficient", "pipe_length_m", "damping_ratio", "initial_state",
+                 "sensor_noise")
+"""The seven keys of a scenario (``--scenario KEY=VALUE,...`` and each JSON row's ``scenario``)."""
+
+NOMINAL = {"rpm": 110.0, "wob_n": 100e3, "friction_coefficient": 0.04, "pipe_length_m": 1000.0,
+           "damping_ratio": 0.005, "initial_state": "stick-slip", "sensor_noise": 0.0}
+"""The nominal scenario (every missing key takes its value)."""
+
+INITIAL_STATES = ("stick-slip", "steady")
+
+
+class ScenarioError(ValueError):
+    """A scenario value or key that is not allowed (the message names the key)."""
+
+
+def _number(key: str, value, low: float, high: float, low_open: bool = False, high_open: bool = False) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ScenarioError(f"scenario key {key!r} must be a number, got {value!r}") from None
+    ok = (math.isfinite(v) and (v > low if low_open else v >= low) and (v < high if high_open else v <= high))
+    if not ok or isinstance(value, bool):
+        lo = "(" if low_open else "["
+        hi = ")" if high_open else "]"
+        raise ScenarioError(f"scenario key {key!r} must be in {lo}{low:g}, {high:g}{hi}, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One benchmark case (SI units; rpm for the speed set point).  Validated on construction:
+    :class:`ScenarioError` (a ``ValueError``) names the offending key."""
+
+    name: str
+    rpm: float = NOMINAL["rpm"]
+    wob_n: float = NOMINAL["wob_n"]
+    friction_coefficient: float = NOMINAL["friction_coefficient"]
+    pipe_length_m: float = NOMINAL["pipe_length_m"]
+    damping_ratio: float = NOMINAL["damping_ratio"]
+    initial_state: str = NOMINAL["initial_state"]
+    sensor_noise: float = NOMINAL["sensor_noise"]
+    duration_scale: float = 1.0
+    settle_scale: float = 1.0
+
+    def __post_init__(self):
+        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass normalisation)
+        if not isinstance(self.name, str) or not self.name:
+            raise ScenarioError(f"scenario name must be a non-empty string, got {self.name!r}")
+        set_("rpm", _number("rpm", self.rpm, 0.0, 1000.0, low_open=True))
+        set_("wob_n", _number("wob_n", self.wob_n, 0.0, 1e6))
+        set_("friction_coefficient", _number("friction_coefficient", self.friction_coefficient, 0.0, 1.0))
+        set_("pipe_length_m", _number("pipe_length_m", self.pipe_length_m, 0.0, 20e3, low_open=True))
+        set_("damping_ratio", _number("damping_ratio", self.damping_ratio, 0.0, 1.0, high_open=True))
+        set_("sensor_noise", _number("sensor_noise", self.sensor_noise, 0.0, 1.0))
+        if self.initial_state not in INITIAL_STATES:
+            raise ScenarioError(f"scenario key 'initial_state' must be one of {INITIAL_STATES}, "
+                                f"got {self.initial_state!r}")
+        set_("duration_scale", _number("duration_scale", self.duration_scale, 0.0, 1e4, low_open=True))
+        set_("settle_scale", _number("settle_scale", self.settle_scale, 0.0, 1e4))
+
+    def as_dict(self) -> dict:
+        """The seven scenario keys (:data:`SCENARIO_KEYS`)."""
+        return {k: getattr(self, k) for k in SCENARIO_KEYS}
+
+    def reset_options(self) -> dict:
+        """The env's reset options of this scenario (everything but ``sensor_noise``, which is a
+        constructor argument of an observe="surface" env)."""
+        return {k: getattr(self, k) for k in SCENARIO_KEYS if k != "sensor_noise"}
+
+    def with_set_points(self, rpm: float, wob_n: float) -> "Scenario":
+        """The same string, rock and start at other set points."""
+        return replace(self, rpm=float(rpm), wob_n=float(wob_n))
+
+    def timing(self, duration_s: float, settle_s: float) -> tuple[float, float]:
+        """(duration, settle time) of this scenario for the benchmark's defaults."""
+        return duration_s * self.duration_scale, settle_s * self.settle_scale
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+def parse_scenario(spec: str, name: str | None = None) -> Scenario:
+    """A :class:`Scenario` from ``"KEY=VALUE[,KEY=VALUE...]"`` (keys of :data:`SCENARIO_KEYS`;
+    missing ones nominal).  :class:`ScenarioError` names an unknown key, a repeated key or a
+    bad value.  The scenario's name is the spec itself unless ``name`` is given."""
+    if not isinstance(spec, str) or not spec.strip():
+        raise ScenarioError("a scenario is KEY=VALUE[,KEY=VALUE...], got an empty string")
+    values: dict = {}
+    for part in spec.split(","):
+        part = part.strip()
+        if not part:
+            continue
+        key, sep, value = part.partition("=")
+        key, value = key.strip(), value.strip()
+        if not sep or not key:
+            raise ScenarioError(f"scenario item {part!r} is not KEY=VALUE (keys: {', '.join(SCENARIO_KEYS)})")
+        if key not in SCENARIO_KEYS:
+            raise ScenarioError(f"unknown scenario key {key!r} (known: {', '.join(SCENARIO_KEYS)})")
+        if key in values:
+            raise ScenarioError(f"scenario key {key!r} given twice in {spec!r}")
+        if not value:
+            raise ScenarioError(f"scenario key {key!r} has no value")
+        values[key] = value
+    if not values:
+        raise ScenarioError("a scenario is KEY=VALUE[,KEY=VALUE...], got no item")
+    return Scenario(name or ",".join(f"{k}={v}" for k, v in values.items()), **values)
+
+
+def _s(name, **kw) -> Scenario:
+    return Scenario(name, **kw)
+
+
+LONG = {"duration_scale": 5.0, "settle_scale": 3.0}
+
+HELDOUT = (
+    _s("nominal"),
+    # friction (training: 0.03-0.06 on the set-point task)
+    _s("friction-0.02", friction_coefficient=0.02),
+    _s("friction-0.06", friction_coefficient=0.06),
+    _s("friction-0.08", friction_coefficient=0.08),
+    # drill-pipe length (training: 600-2500 m)
+    _s("pipe-500m", pipe_length_m=500.0),
+    _s("pipe-2000m", pipe_length_m=2000.0),
+    _s("pipe-3000m", pipe_length_m=3000.0),
+    # modal damping (training: 0.0025-0.015)
+    _s("damping-0.002", damping_ratio=0.002),
+    _s("damping-0.02", damping_ratio=0.02),
+    # set points (rpm 40-200, WOB 60-150 kN)
+    _s("rpm-40", rpm=40.0),
+    _s("rpm-70", rpm=70.0),
+    _s("rpm-160", rpm=160.0),
+    _s("rpm-200", rpm=200.0),
+    _s("wob-60kN", wob_n=60e3),
+    _s("wob-150kN", wob_n=150e3),
+    # the hard corner: low speed, high weight
+    _s("corner-40rpm-150kN", rpm=40.0, wob_n=150e3),
+    _s("corner-50rpm-140kN", rpm=50.0, wob_n=140e3),
+    _s("corner-60rpm-130kN", rpm=60.0, wob_n=130e3),
+    # sensor noise (surface signals)
+    _s("noise-0.01", sensor_noise=0.01),
+    _s("noise-0.02", sensor_noise=0.02),
+    # steady starts
+    _s("steady-nominal", initial_state="steady"),
+    _s("steady-corner-50rpm-140kN", rpm=50.0, wob_n=140e3, initial_state="steady"),
+    # combined changes
+    _s("long-string-high-friction", pipe_length_m=3000.0, friction_coefficient=0.06),
+    _s("short-string-low-damping", pipe_length_m=500.0, damping_ratio=0.002, friction_coefficient=0.06),
+    _s("high-friction-low-rpm", friction_coefficient=0.08, rpm=60.0, wob_n=120e3),
+    _s("long-string-fast-light", pipe_length_m=2500.0, damping_ratio=0.002, rpm=180.0, wob_n=80e3),
+    _s("noisy-long-string-friction", sensor_noise=0.02, pipe_length_m=2000.0, friction_coefficient=0.06),
+    # long runs (5 x duration, scored after 3 x settle: 300 s, settle 60 s by default)
+    _s("long-run-nominal", **LONG),
+    _s("long-run-corner-2000m", rpm=60.0, wob_n=130e3, pipe_length_m=2000.0, **LONG),
+)
+"""The held-out suite (``--suite heldout``, the default)."""
+
+QUICK = (
+    _s("nominal"),
+    _s("steady-corner-50rpm-140kN", rpm=50.0, wob_n=140e3, initial_state="steady"),
+    _s("long-string-friction", pipe_length_m=2000.0, friction_coefficient=0.06, initial_state="steady"),
+    _s("noise-0.01-steady", sensor_noise=0.01, initial_state="steady"),
+)
+"""A small suite for tests and smoke checks (``--suite quick``)."""
+
+SUITES = {"heldout": HELDOUT, "quick": QUICK}
+
+for _suite in SUITES.values():  # names are the keys of tables and traces
+    assert len({s.name for s in _suite}) == len(_suite)
+
+__all__ = ["HELDOUT", "INITIAL_STATES", "NOMINAL", "QUICK", "SCENARIO_KEYS", "SUITES", "Scenario", "ScenarioError",
+           "parse_scenario"]
