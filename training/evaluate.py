@@ -497,6 +497,10 @@ def _group_stats(rows: list[dict]) -> dict:
         vals = [float(r[key]) for r in done if r[key] is not None and math.isfinite(r[key])]
         return float(np.mean(vals)) if vals else math.nan
 
+    def mean_all(key):  # the set points: of every run, whether it ran or not
+        vals = [float(r[key]) for r in rows if r.get(key) is not None and math.isfinite(r[key])]
+        return float(np.mean(vals)) if vals else math.nan
+
     rpm_err = [abs(r["rpm_error"]) for r in done if math.isfinite(r["rpm_error"])]
     wob_err = [abs(r["wob_error_n"]) for r in done if math.isfinite(r["wob_error_n"])]
     return {
@@ -511,8 +515,8 @@ def _group_stats(rows: list[dict]) -> dict:
         "mean_ssi_ci": list(bootstrap_ci(ssi_done, _mean)),
         "stick_fraction": mean_of("stick_fraction"),
         "mean_surface_rpm": mean_of("mean_surface_rpm"), "mean_bit_rpm": mean_of("mean_bit_rpm"),
-        "target_rpm": mean_of("target_rpm"), "mean_wob_n": mean_of("mean_wob_n"),
-        "target_wob_n": mean_of("target_wob_n"), "rop_mean_m_per_h": mean_of("rop_mean_m_per_h"),
+        "target_rpm": mean_all("target_rpm"), "mean_wob_n": mean_of("mean_wob_n"),
+        "target_wob_n": mean_all("target_wob_n"), "rop_mean_m_per_h": mean_of("rop_mean_m_per_h"),
         "max_abs_rpm_error": max(rpm_err) if rpm_err else math.nan,
         "max_abs_wob_error_n": max(wob_err) if wob_err else math.nan,
     }
