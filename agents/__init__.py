@@ -14,18 +14,27 @@ controllers and trained policies with the same code.
 | :class:`SB3Policy` | the model's | the model's | a saved Stable-Baselines3 model (+ VecNormalize) |
 
 Gains come from the env's own string model (``agents.linear``: the modal torsional model,
-closed-loop poles and the first-mode damping ratio).  The torque-mode controllers need a
-loop faster than the default 0.1 s: ``gym.make("DrillEnv/StickSlipTorque-v0", control_dt_s=0.02)``.
+closed-loop poles and the first-mode damping ratio), or from a scenario's string
+(``scenario={"pipe_length_m": .., "damping_ratio": .., "friction_coefficient": ..}``, built
+as the env builds it).  When no gain of a tuned controller's grid keeps the sampled loop
+stable it raises :class:`TuningError` (``on_infeasible="least-unstable"`` takes the least
+unstable gain instead).  The torque-mode controllers need a loop faster than the default
+0.1 s: ``gym.make("DrillEnv/StickSlipTorque-v0", control_dt_s=0.02)``.
+
+On the set-point envs (``DrillEnv/SetPoint-v0``, ``DrillEnv/SetPointSurface-v0``; 0.02 s) the
+controllers hold the episode's target speed and WOB, read from the observation, when built
+with ``rpm=None, wob_n=None`` (the default), and map their commands to the offset / trim
+actions of that task.
 
 NumPy only at import time: Stable-Baselines3 (and torch) are imported by ``SB3Policy`` itself.
 """
 
-from .base import Controller, nominal_dynamics, unwrap_env
-from .controllers import FixedSpeed, SoftSpeed, StiffPI, ZTorque
+from .base import Controller, nominal_dynamics, resolve_scenario, scenario_simulator, unwrap_env
+from .controllers import FixedSpeed, SoftSpeed, StiffPI, TuningError, ZTorque
 from .sb3 import SB3Policy
 
 CONTROLLERS = {"fixed-speed": FixedSpeed, "stiff-pi": StiffPI, "soft-speed": SoftSpeed, "z-torque": ZTorque}
 """The classical baselines by name (each built as ``cls(env)``)."""
 
-__all__ = ["CONTROLLERS", "Controller", "FixedSpeed", "SB3Policy", "SoftSpeed", "StiffPI", "ZTorque",
-           "nominal_dynamics", "unwrap_env"]
+__all__ = ["CONTROLLERS", "Controller", "FixedSpeed", "SB3Policy", "SoftSpeed", "StiffPI", "TuningError",
+           "ZTorque", "nominal_dynamics", "resolve_scenario", "scenario_simulator", "unwrap_env"]

@@ -10,8 +10,6 @@ NumPy only: nothing here imports torch or Stable-Baselines3.
 from __future__ import annotations
 
 import math
-from functools import lru_cache
-
 import numpy as np
 
 RPM = 2.0 * math.pi / 60.0
@@ -49,38 +47,95 @@ def unwrap_env(env):
     return u
 
 
-@lru_cache(maxsize=16)
-def _dynamics(config, n_modes: int, damping_ratio: float, coupling: bool, sim_dt_s: float):
-    from drill_env.dynamics import SimulationOptions, StringDynamics
+SCENARIO_MODEL_KEYS = ("pipe_length_m", "damping_ratio", "friction_coefficient")
+"""The keys of a tuning ``scenario`` that change the string model (``rpm`` and ``wob_n``, the
+other keys of an env's ``info["scenario"]``, are accepted too: see :func:`resolve_scenario`)."""
+_SCENARIO_KEYS = SCENARIO_MODEL_KEYS + ("rpm", "wob_n")
 
-    return StringDynamics(config, SimulationOptions(modes_per_kind=n_modes, damping_ratio=damping_ratio,
-                                                    coupling=coupling, sim_dt_s=sim_dt_s))
+
+def env_params(u):
+    """The :class:`~drill_env.envs.StickSlipParams` of an unwrapped env (None for an env without)."""
+    return getattr(u, "params", None)
+
+
+def is_set_point_env(u) -> bool:
+    """True for an env of the set-point task (``task="set-point"``): actions are a speed offset
+    from the episode's target speed and a trim of its target WOB, the targets its last two
+    observations."""
+    return bool(getattr(env_params(u), "set_point_task", False))
+
+
+def resolve_scenario(u, scenario: dict | None = None) -> dict:
+    """A tuning scenario completed with the env's defaults and validated.
+
+    ``scenario``: None or a dict with any of ``pipe_length_m`` (drill-pipe length, m, in
+    (0, 20000]), ``damping_ratio`` (modal damping, [0, 1)), ``friction_coefficient`` (bit
+    friction mu, >= 0) and, optionally, the set points ``rpm`` (> 0) and ``wob_n`` (>= 0) (so an
+    env's ``info["scenario"]`` can be passed as it is); a missing model key is the env's default
+    (its config's pipe length and friction coefficient, its ``damping_ratio``).  Returns the
+    three model keys (floats) plus the set-point keys that were given.  ``ValueError`` on an
+    unknown key or a value out of range.
+    """
+    given = dict(scenario or {})
+    unknown = sorted(set(given) - set(_SCENARIO_KEYS))
+    if unknown:
+        raise ValueError(f"unknown scenario key(s) {unknown}; allowed: {list(_SCENARIO_KEYS)}")
+    cfg = u.base_config
+    out = {"pipe_length_m": float(cfg.segments[0].length_m), "damping_ratio": float(u.damping_ratio),
+           "friction_coefficient": float(cfg.bit.friction_coefficient)}
+    for key, value in given.items():
+        try:
+            value = float(value)
+        except (TypeError, ValueError):
+            raise ValueError(f"scenario {key} must be a number, got {given[key]!r}") from None
+        ok = math.isfinite(value) and {
+            "pipe_length_m": 0.0 < value <= 20e3, "damping_ratio": 0.0 <= value < 1.0,
+            "friction_coefficient": value >= 0.0, "rpm": value > 0.0, "wob_n": value >= 0.0}[key]
+        if not ok:
+            allowed = {"pipe_length_m": "(0, 20000] m", "damping_ratio": "[0, 1)", "friction_coefficient": ">= 0",
+                       "rpm": "> 0", "wob_n": ">= 0"}[key]
+            raise ValueError(f"scenario {key} must be a finite number in {allowed}, got {given[key]!r}")
+        out[key] = value
+    return out
+
+
+def scenario_simulator(u, scenario: dict | None = None):
+    """The :class:`~drill_env.reduced.ReducedOrderSimulator` the env simulates for a scenario
+    (its pipe length and damping ratio; the friction coefficient does not change the model):
+    built exactly as ``StickSlipBatch.simulator_of`` does, through the env's own cache
+    (:func:`drill_env.envs.batch.simulator_for`), so that the tuning sees the env's model."""
+    from drill_env.dynamics import SimulationOptions
+    from drill_env.envs.batch import scenario_config, simulator_for
+
+    s = resolve_scenario(u, scenario)
+    cfg = scenario_config(u.base_config, s["pipe_length_m"])
+    opts = SimulationOptions(modes_per_kind=int(u.n_modes), damping_ratio=s["damping_ratio"],
+                             coupling=bool(u.coupling), sim_dt_s=float(u.sim_dt_s))
+    return simulator_for(cfg, opts)
+
+
+def nominal_simulator(u):
+    """The :class:`~drill_env.reduced.ReducedOrderSimulator` of an env's nominal string (its
+    default scenario; the reduced basis the env integrates; cached)."""
+    return scenario_simulator(u, None)
 
 
 def nominal_dynamics(u):
     """The :class:`~drill_env.dynamics.StringDynamics` of an env's nominal string (its
     ``base_config``, a top drive), for tuning: the same string, modes and drive gains the env
     simulates for its default scenario (cached)."""
-    return _dynamics(u.base_config, int(u.n_modes), float(u.damping_ratio), bool(u.coupling), float(u.sim_dt_s))
-
-
-@lru_cache(maxsize=16)
-def _simulator(config, n_modes: int, damping_ratio: float, coupling: bool, sim_dt_s: float):
-    from drill_env.reduced import ReducedOrderSimulator
-
-    return ReducedOrderSimulator(_dynamics(config, n_modes, damping_ratio, coupling, sim_dt_s))
-
-
-def nominal_simulator(u):
-    """The :class:`~drill_env.reduced.ReducedOrderSimulator` of an env's nominal string (the
-    reduced basis the env integrates; cached)."""
-    return _simulator(u.base_config, int(u.n_modes), float(u.damping_ratio), bool(u.coupling), float(u.sim_dt_s))
+    return nominal_simulator(u).dynamics
 
 
 def env_key(u) -> tuple:
     """A hashable key of what an env's tuning depends on (string, options, steps)."""
     return (u.base_config, int(u.n_modes), float(u.damping_ratio), bool(u.coupling), float(u.sim_dt_s),
             float(u.control_dt_s), u.control_mode)
+
+
+def scenario_key(scenario: dict) -> tuple:
+    """A hashable key of a resolved scenario's model keys."""
+    return tuple((k, float(scenario[k])) for k in SCENARIO_MODEL_KEYS)
 
 
 class Controller:
@@ -109,6 +164,17 @@ class Controller:
     ``deterministic`` is accepted for the protocol and ignored: every baseline is
     deterministic.
 
+    Set-point envs (``task="set-point"``, e.g. ``DrillEnv/SetPoint-v0``): the episode's target
+    speed and WOB are the last two observations, and an action is a speed offset from the
+    target (speed mode) and a trim of the target WOB; :meth:`to_action` reads the targets
+    from the observation, row by row, so the physical commands a controller asks for are
+    the ones the env applies (a command equal to the target gives exactly the target).
+
+    ``scenario`` (optional dict, see :func:`resolve_scenario`): the pipe length, damping ratio
+    and friction coefficient the controller's model quantities come from (:attr:`simulator`,
+    :attr:`dynamics`, :attr:`friction_coefficient`); missing keys (or None) are the env's
+    default scenario.
+
     Attributes
     ----------
     observes_downhole : bool
@@ -121,7 +187,7 @@ class Controller:
     supported_control_modes: tuple = ("speed", "torque")
     state_size: int = 0
 
-    def __init__(self, env):
+    def __init__(self, env, scenario: dict | None = None):
         u = unwrap_env(env)
         if u.control_mode not in self.supported_control_modes:
             spec = getattr(u, "spec", None)
@@ -143,6 +209,12 @@ class Controller:
         self.torque_nom = float(u.torque_scale_n_m)
         self.wob_nom = float(u.wob_scale_n)
         self.n_obs = int(getattr(u, "single_observation_space", u.observation_space).shape[-1])
+        self.set_point_task = is_set_point_env(u)
+        if self.set_point_task:
+            self.speed_offset_rpm = float(u.speed_offset_rpm)
+            self.wob_trim = float(u.wob_trim)
+        self.scenario = resolve_scenario(u, scenario)
+        self.friction_coefficient = self.scenario["friction_coefficient"]
         self._memory = None
 
     # ------------------------------------------------------------ protocol
@@ -194,9 +266,29 @@ class Controller:
 
     # ------------------------------------------------------------ helpers
     @property
+    def simulator(self):
+        """ReducedOrderSimulator of the controller's scenario (:func:`scenario_simulator`; the
+        env's nominal string without a scenario)."""
+        return scenario_simulator(self.env, self.scenario)
+
+    @property
     def dynamics(self):
-        """StringDynamics of the env's nominal string (:func:`nominal_dynamics`)."""
-        return nominal_dynamics(self.env)
+        """StringDynamics of the controller's scenario (the env's nominal string without one)."""
+        return self.simulator.dynamics
+
+    def target_speed(self, obs: np.ndarray) -> np.ndarray:
+        """The episode's target speed (rad/s) per row (set-point env: observation -2)."""
+        self._need_set_point_task("target_speed")
+        return obs[:, -2] * self.speed_nom
+
+    def target_wob(self, obs: np.ndarray) -> np.ndarray:
+        """The episode's target WOB (N) per row (set-point env: observation -1)."""
+        self._need_set_point_task("target_wob")
+        return obs[:, -1] * self.wob_nom
+
+    def _need_set_point_task(self, what: str) -> None:
+        if not self.set_point_task:
+            raise ValueError(f"{what}: the env is not a set-point env (task='set-point'); it has no targets")
 
     def surface_speed(self, obs: np.ndarray) -> np.ndarray:
         """Surface (top-drive) speed (rad/s) from observations (n, n_obs)."""
@@ -210,12 +302,32 @@ class Controller:
         """The motor torque command the env applied last (N m; torque mode)."""
         return obs[:, OBS_SET_POINT] * self.torque_nom
 
-    def to_action(self, first, wob_n) -> np.ndarray:
-        """Actions (n, 2) for physical set points: ``first`` is the speed set point (rad/s) in
-        speed mode or the motor torque (N m) in torque mode; ``wob_n`` the WOB set point (N).
-        The vectorised twin of ``env.unwrapped._action_for`` (clipped to [-1, 1])."""
+    def to_action(self, first, wob_n, obs: np.ndarray | None = None) -> np.ndarray:
+        """Actions (n, 2) for physical commands: ``first`` is the speed command (rad/s) in
+        speed mode or the motor torque (N m) in torque mode; ``wob_n`` the WOB command (N).
+        The vectorised twin of ``env.unwrapped.params.action_for`` (clipped to [-1, 1]).
+
+        Set-point env: ``obs`` (n, n_obs) is required; the speed action is the offset of
+        ``first`` from the row's target speed over ``speed_offset_rpm`` and the WOB action the
+        trim ``(wob_n / target WOB - 1) / wob_trim``, both targets read from the observation
+        (obs[-2], obs[-1]), so that a command equal to that target is exactly the target
+        (``ValueError`` without ``obs``)."""
         first = np.asarray(first, dtype=np.float64)
         wob = np.broadcast_to(np.asarray(wob_n, dtype=np.float64), first.shape)
+        if self.set_point_task:
+            if obs is None:
+                raise ValueError("to_action on a set-point env needs the observation (its targets)")
+            obs = np.asarray(obs, dtype=np.float64).reshape(-1, self.n_obs)
+            target_w = self.target_speed(obs)
+            target_wob = self.target_wob(obs)
+            if self.control_mode == "speed":
+                a0 = (first - target_w) / (self.speed_offset_rpm * RPM)
+            else:
+                lo, hi = self.torque_range_n_m
+                a0 = 2.0 * (first - lo) / (hi - lo) - 1.0
+            # the env: WOB = target (1 + trim a1) (as StickSlipParams.actions_for, floor 1 N)
+            a1 = (wob / np.maximum(target_wob, 1.0) - 1.0) / self.wob_trim
+            return np.clip(np.stack([a0, a1], axis=-1), -1.0, 1.0).astype(np.float32)
         if self.control_mode == "speed":
             lo, hi = self.rpm_range
             first = first / RPM
@@ -236,4 +348,5 @@ class Controller:
     def describe(self) -> dict:
         """Name, what it observes and its parameters (for tables and logs)."""
         return {"controller": type(self).__name__, "observes_downhole": self.observes_downhole,
-                "control_mode": self.control_mode}
+                "control_mode": self.control_mode, "set_point_task": self.set_point_task,
+                "scenario": {k: self.scenario[k] for k in SCENARIO_MODEL_KEYS}}

@@ -7,7 +7,9 @@ first-order filters; the env holds each action over its step) and need a loop we
 than the stick-slip period (3.7 s here): use ``gym.make(id, control_dt_s=0.02)``; they
 work, less well, at any step.
 
-Gains come from the env's own string model (:func:`agents.base.nominal_dynamics`):
+Gains come from the env's own string model (:func:`agents.base.scenario_simulator`: the
+env's nominal string, or with ``scenario={"pipe_length_m": .., "damping_ratio": ..,
+"friction_coefficient": ..}`` that scenario's string, built as the env builds it):
 
 * zeta = J_p sqrt(G rho), the characteristic torsional impedance of the drill pipe
   (:func:`drill_env.dynamics.characteristic_impedance_n_m_s`; 431 N m s for the default
@@ -22,16 +24,30 @@ Every controller has ``linear_model()``: its control law as a linear state-space
 y = [top speed - set point, surface torque] to the motor torque (the drive's own PI
 included in speed mode), which :mod:`agents.linear` closes around the modal model of the
 string to give the closed-loop damping of the first torsional mode.
+
+Set points.  ``rpm`` and ``wob_n`` are the speed (rpm) and WOB (N) set points.  ROP-task envs:
+default 110 rpm and 100 kN.  Set-point envs (``task="set-point"``): with ``rpm=None``
+(``wob_n=None``), the default, the controller holds the episode's target speed (WOB), read
+from the observation (obs[-2], obs[-1]) row by row at every step, and is tuned at the
+scenario's ``rpm`` (``wob_n``) if the ``scenario`` dict has one, else the env's
+``initial_rpm`` (``initial_wob_n``); an explicit value is both the tuning point and a fixed
+set point (commanded as an offset from the target, which the env's +-``speed_offset_rpm`` and
++-``wob_trim`` bound).
+
+Tuning.  SoftSpeed and ZTorque search their grids for the gains with the best first-mode
+damping among those that keep the sampled loop stable on both models.  When none does,
+they raise :class:`TuningError` (``on_infeasible="raise"``, the default), or, with
+``on_infeasible="least-unstable"``, take the least unstable candidate (the slowest growth)
+and report ``tuning_feasible = False`` in ``describe()``.
 """
 
 from __future__ import annotations
 
 import math
-import warnings
 
 import numpy as np
 
-from .base import RPM, Controller
+from .base import RPM, SCENARIO_MODEL_KEYS, Controller, scenario_key
 
 DEFAULT_RPM = 110.0
 DEFAULT_WOB_N = 100e3
@@ -77,47 +93,105 @@ def _extract_discrete(core, state_size: int):
 
 
 _TUNING_CACHE: dict = {}
+ON_INFEASIBLE = ("raise", "least-unstable")
+
+
+class TuningError(ValueError):
+    """No gain of a controller's tuning grid keeps the sampled closed loop stable on the model
+    of its scenario (at its set points).  The message names the controller, the set points and
+    the scenario; ``on_infeasible="least-unstable"`` takes the least unstable gain instead."""
 
 
 class _Tuner:
-    """Scores linear control laws on the env's nominal string, sampled at the control step:
-    the FE torsional model and the env's reduced basis, the bit friction linearised at the
-    set points.  A law is feasible when no real pole is unstable and every oscillatory pole
-    above the first-mode band keeps at least half the structural damping ratio (the sampled
-    loop must not eat the higher modes' damping); its score is the smaller of the two
-    models' first-mode damping ratios (:func:`agents.linear.loop_quality`)."""
+    """Scores linear control laws on the controller's string model (its scenario), sampled at
+    the control step: the FE torsional model and the env's reduced basis, the bit friction
+    linearised at the set points with the scenario's friction coefficient.  A law is feasible
+    when no pole of either model is unstable and every oscillatory pole above the first-mode
+    band keeps at least half the damping ratio it has under the conventional stiff drive
+    (:class:`StiffPI`'s loop in torque mode, the drive's own in speed mode), at most the
+    structural one (the sampled loop must not eat the higher modes' damping; the bit's
+    velocity weakening takes its own share whatever the top does); its score is the smaller
+    of the two models' first-mode damping ratios (:func:`agents.linear.loop_quality`).
+
+    Ranking (:meth:`best`): the feasible law of the best score; when none is feasible, the
+    least unstable: the smallest violation (the growth rate of the fastest-growing pole over
+    the first-mode band frequency, plus the shortfall of the higher modes' damping ratio),
+    then the best score."""
 
     def __init__(self, ctrl: "_SetPoints", drive: bool):
-        from .linear import SampledPlant, bit_friction_slope_n_m_s, simulator_torsional_model, torsional_model
-        from .base import nominal_simulator
+        from .linear import (SampledPlant, bit_friction_slope_n_m_s, loop_quality, simulator_torsional_model,
+                             torsional_model)
 
         d = ctrl.dynamics
-        c = bit_friction_slope_n_m_s(d, ctrl.speed_set_rad_s, ctrl.wob_n)
+        c = bit_friction_slope_n_m_s(d, ctrl.speed_set_rad_s, ctrl.wob_n, ctrl.friction_coefficient)
         gains = (ctrl.drive_kp, ctrl.drive_ki) if drive else None
         self.plants = [SampledPlant(m, c, ctrl.control_dt_s, gains)
-                       for m in (torsional_model(d), simulator_torsional_model(nominal_simulator(ctrl.env)))]
+                       for m in (torsional_model(d), simulator_torsional_model(ctrl.simulator))]
         self.upper = ctrl.band_rad_s
-        self.min_high = 0.5 * float(d.options.damping_ratio)
+        # the higher modes' damping floor of each model: half of what the stiff drive leaves them
+        if drive:
+            ref = (np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)), np.zeros((1, 2)))
+        else:
+            kp = min(ctrl.drive_kp, ctrl.top_drive_inertia_kg_m2 / ctrl.control_dt_s)
+            ratio = ctrl.drive_ki / ctrl.drive_kp if ctrl.drive_kp > 0 else 2.0
+            ref = _pi_model(kp, ratio * kp, ctrl.control_dt_s)[0]
+        structural = float(d.options.damping_ratio)
+        self.min_high = [0.5 * min(structural, max(0.0, loop_quality(plant.poles(ref), self.upper)[1]))
+                         for plant in self.plants]
 
-    def score(self, ss) -> tuple[bool, float]:
+    def evaluate(self, ss) -> dict:
+        """{"feasible", "score" (min first-mode damping ratio), "growth_1_s" (largest real part
+        of any pole, both models), "violation"} of a discrete law."""
         from .linear import loop_quality
 
-        feasible, worst = True, math.inf
-        for plant in self.plants:
+        score, growth, short = math.inf, -math.inf, 0.0
+        for plant, floor in zip(self.plants, self.min_high):
             poles = plant.poles(ss)
-            zeta1, zeta_high, _ = loop_quality(poles, self.upper)
-            real = poles[np.abs(poles.imag) <= 1e-9]
-            if zeta_high < self.min_high or (real.size and np.max(real.real) > 1e-6):
-                feasible = False
-            worst = min(worst, zeta1 if math.isfinite(zeta1) else 1.0)
-        return feasible, worst
+            zeta1, zeta_high, max_re = loop_quality(poles, self.upper)
+            score = min(score, zeta1 if math.isfinite(zeta1) else 1.0)
+            growth = max(growth, max_re)
+            short = max(short, floor - zeta_high)
+        feasible = growth <= 1e-6 and short <= 0.0
+        violation = max(0.0, growth) / self.upper + max(0.0, short)
+        return {"feasible": bool(feasible), "score": float(score), "growth_1_s": float(growth),
+                "violation": 0.0 if feasible else float(violation)}
+
+    def score(self, ss) -> tuple[bool, float]:
+        """(feasible, score) of a discrete law (see :meth:`evaluate`)."""
+        r = self.evaluate(ss)
+        return r["feasible"], r["score"]
+
+    @staticmethod
+    def best(results):
+        """The index of the best of (candidate, evaluation) pairs (see the class docstring)."""
+        feasible = [i for i, (_, r) in enumerate(results) if r["feasible"]]
+        if feasible:
+            return max(feasible, key=lambda i: results[i][1]["score"])
+        return min(range(len(results)), key=lambda i: (results[i][1]["violation"], -results[i][1]["score"]))
 
 
 class _SetPoints(Controller):
-    """Shared: speed and WOB set points, the model quantities for tuning."""
+    """Shared: speed and WOB set points, the scenario, the model quantities for tuning.
 
-    def __init__(self, env, rpm: float = DEFAULT_RPM, wob_n: float = DEFAULT_WOB_N):
-        super().__init__(env)
+    ``rpm``, ``wob_n``: see the module docstring (None: the default of the env's task; in a
+    set-point env, the episode's targets).  ``scenario``: the string the gains are computed
+    on (:func:`agents.base.resolve_scenario`).  ``on_infeasible``: "raise" (default) or
+    "least-unstable", what the tuned controllers do when no gain of their grid keeps the
+    sampled loop stable (:class:`TuningError`)."""
+
+    def __init__(self, env, rpm: float | None = None, wob_n: float | None = None, *, scenario: dict | None = None,
+                 on_infeasible: str = "raise"):
+        super().__init__(env, scenario)
+        if on_infeasible not in ON_INFEASIBLE:
+            raise ValueError(f"on_infeasible must be one of {ON_INFEASIBLE}, got {on_infeasible!r}")
+        self.on_infeasible = on_infeasible
+        u = self.env
+        self.follows_target_speed = self.set_point_task and rpm is None
+        self.follows_target_wob = self.set_point_task and wob_n is None
+        if rpm is None:
+            rpm = self.scenario.get("rpm", float(u.initial_rpm) if self.set_point_task else DEFAULT_RPM)
+        if wob_n is None:
+            wob_n = self.scenario.get("wob_n", float(u.initial_wob_n) if self.set_point_task else DEFAULT_WOB_N)
         self.rpm, self.wob_n = _check_set_points(rpm, wob_n)
         self.speed_set_rad_s = self.rpm * RPM
         from drill_env.dynamics import characteristic_impedance_n_m_s
@@ -132,6 +206,8 @@ class _SetPoints(Controller):
         self.band_rad_s = 0.5 * float(w[0] + w[1])  # first-mode band: below the mean of the first two
         self.drive_kp = float(d.speed_kp)
         self.drive_ki = float(d.speed_ki)
+        self.tuning_feasible: bool | None = None  # None: nothing tuned (gains given or fixed)
+        self.tuning: dict | None = None
 
     @property
     def linear_output(self) -> str:
@@ -139,14 +215,53 @@ class _SetPoints(Controller):
         point of the drive's own PI, in speed mode)."""
         return "speed" if self.control_mode == "speed" else "torque"
 
+    def set_points(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(speed set point (rad/s), WOB set point (N)) per row of observations (n, n_obs): the
+        controller's own, or the episode's targets read from the observation (set-point env,
+        ``rpm`` / ``wob_n`` None)."""
+        n = obs.shape[0]
+        speed = self.target_speed(obs) if self.follows_target_speed else np.full(n, self.speed_set_rad_s)
+        wob = self.target_wob(obs) if self.follows_target_wob else np.full(n, self.wob_n)
+        return speed, wob
+
     def _cache_key(self, *extra) -> tuple:
         from .base import env_key
 
-        return (type(self).__name__, env_key(self.env), self.rpm, self.wob_n) + extra
+        return (type(self).__name__, env_key(self.env), scenario_key(self.scenario), self.rpm, self.wob_n) + extra
+
+    def _search(self, key, candidates, law, what: str, describe_candidate):
+        """The best candidate of a grid (cached under ``key``): ``law(candidate)`` is the discrete
+        state space of the law; sets :attr:`tuning_feasible` and :attr:`tuning`, and raises
+        :class:`TuningError` when no candidate is feasible and ``on_infeasible="raise"``."""
+        if key not in _TUNING_CACHE:
+            tuner = _Tuner(self, drive=self.linear_output == "speed")
+            results = [(c, tuner.evaluate(law(c))) for c in candidates]
+            i = _Tuner.best(results)
+            _TUNING_CACHE[key] = (results[i][0], dict(results[i][1]), len(results))
+        choice, result, n = _TUNING_CACHE[key]
+        if not result["feasible"] and self.on_infeasible == "raise":
+            raise TuningError(
+                f"{type(self).__name__}: none of the {n} {what} of its grid keeps the sampled loop "
+                f"(control_dt_s = {self.control_dt_s:g} s) stable on the model at rpm = {self.rpm:g}, "
+                f"wob_n = {self.wob_n:g} N, scenario {self._scenario_text()}; the least unstable, "
+                f"{describe_candidate(choice)}, grows at {result['growth_1_s']:.3g} 1/s (first-mode damping "
+                f"ratio {result['score']:.3g}). Pass on_infeasible='least-unstable' to use it anyway, "
+                "or give the gains")
+        self.tuning_feasible = bool(result["feasible"])
+        self.tuning = {"first_mode_damping": result["score"], "growth_1_s": result["growth_1_s"],
+                       "candidates": n}
+        return choice
+
+    def _scenario_text(self) -> str:
+        return "{" + ", ".join(f"{k}: {self.scenario[k]:g}" for k in SCENARIO_MODEL_KEYS) + "}"
 
     def describe(self) -> dict:
         out = super().describe()
-        out.update({"rpm": self.rpm, "wob_n": self.wob_n})
+        out.update({"rpm": self.rpm, "wob_n": self.wob_n, "follows_target_speed": self.follows_target_speed,
+                    "follows_target_wob": self.follows_target_wob, "tuning_feasible": self.tuning_feasible})
+        if self.tuning is not None:
+            out["tuning_first_mode_damping"] = self.tuning["first_mode_damping"]
+            out["tuning_growth_1_s"] = self.tuning["growth_1_s"]
         return out
 
     def linear_model(self, discrete: bool = False):
@@ -170,18 +285,23 @@ class FixedSpeed(_SetPoints):
     Parameters
     ----------
     env : the env (or a wrapper / DummyVecEnv of it)
-    rpm : float
-        Top-drive speed set point (rpm), clipped to the env's ``rpm_range``.
-    wob_n : float
-        WOB set point (N), clipped to ``wob_range_n``.
+    rpm : float, optional
+        Top-drive speed set point (rpm), clipped to the env's ``rpm_range`` (set-point env:
+        to the target +- ``speed_offset_rpm``); default 110 rpm, or in a set-point env the
+        episode's target speed (held exactly).
+    wob_n : float, optional
+        WOB set point (N), clipped to ``wob_range_n`` (set-point env: the target +- ``wob_trim``);
+        default 100 kN, or in a set-point env the episode's target WOB (held exactly).
+    scenario : dict, optional
+        The string the model quantities come from (see :class:`Controller`); nothing is tuned.
     """
 
     supported_control_modes = ("speed",)
     state_size = 0
 
     def _act(self, obs, memory):
-        n = obs.shape[0]
-        return self.to_action(np.full(n, self.speed_set_rad_s), np.full(n, self.wob_n)), memory
+        speed, wob = self.set_points(obs)
+        return self.to_action(speed, wob, obs), memory
 
     def linear_model(self, discrete: bool = False):
         """A constant speed set point (zero deviation): the loop is the drive's own PI."""
@@ -219,18 +339,20 @@ class _TorquePI(_SetPoints):
     def _initial_memory(self, obs):
         w = self.surface_speed(obs)
         torque = self.motor_torque_command(obs)
-        z = (torque - self.kp * (self.speed_set_rad_s - w)) / self.ki if self.ki > 0 else np.zeros_like(w)
+        speed_set, _ = self.set_points(obs)
+        z = (torque - self.kp * (speed_set - w)) / self.ki if self.ki > 0 else np.zeros_like(w)
         return z[:, None]
 
     def _act(self, obs, memory):
         w = self.surface_speed(obs)
-        err = self.speed_set_rad_s - w
+        speed_set, wob = self.set_points(obs)
+        err = speed_set - w
         z = memory[:, 0]
         raw = self.kp * err + self.ki * z
         torque = self.clip_torque(raw)
         frozen = (raw != torque) & (err * (raw - torque) > 0)
         z_next = np.where(frozen, z, z + self.control_dt_s * err)
-        return self.to_action(torque, np.full(w.shape, self.wob_n)), z_next[:, None]
+        return self.to_action(torque, wob, obs), z_next[:, None]
 
     def linear_model(self, discrete: bool = False):
         return _pi_model(self.kp, self.ki, self.control_dt_s if discrete else None)
@@ -262,16 +384,21 @@ class StiffPI(_TorquePI):
     Parameters
     ----------
     env : the env
-    rpm, wob_n : speed set point (rpm) and WOB set point (N)
+    rpm, wob_n : speed set point (rpm) and WOB set point (N) (see the module docstring)
     kp : float, optional
         Proportional gain (N m s per rad/s); default as above.
     ki : float, optional
         Integral gain (N m per rad); default 2 rad/s times kp (the drive's ratio).
+    scenario : dict, optional
+        The string whose drive gains and rotor inertia set the defaults (see :class:`Controller`).
+    on_infeasible : str
+        Accepted for a uniform signature; nothing is searched.
     """
 
-    def __init__(self, env, rpm: float = DEFAULT_RPM, wob_n: float = DEFAULT_WOB_N,
-                 kp: float | None = None, ki: float | None = None):
-        super().__init__(env, rpm, wob_n)
+    def __init__(self, env, rpm: float | None = None, wob_n: float | None = None,
+                 kp: float | None = None, ki: float | None = None, *, scenario: dict | None = None,
+                 on_infeasible: str = "raise"):
+        super().__init__(env, rpm, wob_n, scenario=scenario, on_infeasible=on_infeasible)
         if kp is None:
             kp = min(self.drive_kp, self.top_drive_inertia_kg_m2 / self.control_dt_s)
         ratio = self.drive_ki / self.drive_kp if self.drive_kp > 0 else 2.0
@@ -306,8 +433,9 @@ class SoftSpeed(_TorquePI):
     model: the value of ``P_GRID`` (0.25 ... 32) that maximises the closed-loop damping ratio
     of the first torsional mode, the loop sampled at ``control_dt_s``, on both the FE
     torsional model and the env's reduced basis, the bit friction linearised at the set
-    points (the same search as :class:`ZTorque`'s).  On the default string this gives
-    p = 8.7 (kp = 3.76 kN m s) and a first-mode damping ratio of 0.13.  The string is short
+    points (the same search and feasibility rule as :class:`ZTorque`'s; none feasible:
+    :class:`TuningError`).  On the default string this gives p = 8.7 (kp = 3.76 kN m s)
+    and a first-mode damping ratio of 0.13 (2500 m of pipe: p = 5.7, ki = 2.92 kN m, 0.14).  The string is short
     and its collar heavy, so the first mode is a lumped pendulum rather than a wave, and
     with a rotor 7 times heavier than the collar the textbook p = 1 leaves it slightly
     unstable (damping ratio -0.010, against -0.038 for the stiff PI); pass ``kp=zeta``
@@ -324,18 +452,26 @@ class SoftSpeed(_TorquePI):
     Parameters
     ----------
     env : the env
-    rpm, wob_n : speed set point (rpm) and WOB set point (N)
+    rpm, wob_n : speed set point (rpm) and WOB set point (N) (see the module docstring)
     kp : float, optional
         Proportional gain (N m s); default: p zeta with the model-optimal p (see above).
     ki : float, optional
         Integral gain (N m); default omega_0^2 J_td.
+    scenario : dict, optional
+        The string (pipe length, damping ratio) and bit friction coefficient the gains are
+        computed on (zeta, omega_0, J_td, the friction slope at the set points, the reduced
+        basis); default the env's nominal scenario.
+    on_infeasible : str
+        "raise" (default): :class:`TuningError` when no p of ``P_GRID`` keeps the sampled loop
+        stable; "least-unstable": take the least unstable p (``tuning_feasible`` False).
     """
 
     P_GRID = tuple(float(x) for x in np.geomspace(0.25, 32.0, 57))
 
-    def __init__(self, env, rpm: float = DEFAULT_RPM, wob_n: float = DEFAULT_WOB_N,
-                 kp: float | None = None, ki: float | None = None):
-        super().__init__(env, rpm, wob_n)
+    def __init__(self, env, rpm: float | None = None, wob_n: float | None = None,
+                 kp: float | None = None, ki: float | None = None, *, scenario: dict | None = None,
+                 on_infeasible: str = "raise"):
+        super().__init__(env, rpm, wob_n, scenario=scenario, on_infeasible=on_infeasible)
         if ki is None:
             ki = self.stick_slip_frequency_rad_s ** 2 * self.top_drive_inertia_kg_m2
         ki = _gain("ki", ki)
@@ -344,20 +480,11 @@ class SoftSpeed(_TorquePI):
         self._set_gains(kp, ki)
 
     def _best_kp(self, ki: float) -> float:
-        key = self._cache_key(ki)
-        if key not in _TUNING_CACHE:
-            tuner = _Tuner(self, drive=False)
-            best, best_kp = -math.inf, self.impedance_n_m_s
-            for p in self.P_GRID:
-                kp = p * self.impedance_n_m_s
-                feasible, score = tuner.score(_pi_model(kp, ki, self.control_dt_s)[0])
-                if feasible and score > best:
-                    best, best_kp = score, kp
-            if best == -math.inf:
-                warnings.warn("SoftSpeed: no proportional gain keeps the sampled loop stable on the model; "
-                              "using kp = zeta", RuntimeWarning, stacklevel=3)
-            _TUNING_CACHE[key] = best_kp
-        return _TUNING_CACHE[key]
+        grid = tuple(float(p) for p in self.P_GRID)
+        zeta = self.impedance_n_m_s
+        return self._search(self._cache_key(ki, grid), [p * zeta for p in grid],
+                            lambda kp: _pi_model(kp, ki, self.control_dt_s)[0], "proportional gains p zeta",
+                            lambda kp: f"kp = {kp:.4g} N m s (p = {kp / zeta:.3g})")
 
 
 class ZTorque(_SetPoints):
@@ -393,15 +520,20 @@ class ZTorque(_SetPoints):
       100 zeta capped at J_td / control_dt_s as for :class:`StiffPI`: the pair (p in
       ``Z_GRID`` = 1 ... 32, k = 0 ... 12) that maximises the closed-loop damping ratio of the
       first torsional mode, sampled at ``control_dt_s``, on both the FE torsional model and
-      the env's reduced basis, among those that leave no real pole unstable and every
-      higher mode at least half its structural damping ratio.  Speed mode: the inner loop
-      is the drive's, only p is chosen.
+      the env's reduced basis, among those that leave no pole of either model unstable and
+      every higher mode at least half the damping ratio the stiff drive leaves it (at most
+      the structural one; see ``_Tuner``).  Speed mode: the inner loop is the drive's, only
+      p is chosen.  None feasible: :class:`TuningError` (or, ``on_infeasible="least-unstable"``,
+      the slowest-growing pair).
 
     At control_dt_s = 0.02 on the default string this gives Z = 4 zeta (1.72 kN m s) with
     kp = 25 zeta (10.8 kN m s) in torque mode (first-mode damping ratio 0.35) and Z = 6 zeta
     with the drive's loop in speed mode (0.14).  A matched impedance larger than zeta suits
     this short string: its first mode is a lumped pendulum (collar on the pipe spring k),
-    best damped by a top damper of about k / omega_0 = 1.8 zeta.  Pass ``impedance`` and
+    best damped by a top damper of about k / omega_0 = 1.8 zeta.  On a 2500 m pipe
+    (``scenario={"pipe_length_m": 2500}``, omega_0 = 1.0 rad/s) the string is more of a wave
+    guide and the search lands near the textbook law: Z = 1.25 zeta with kp = 100 zeta in
+    torque mode (first-mode damping ratio 0.77; the same in speed mode).  Pass ``impedance`` and
     ``kp`` to fix them (``impedance=zeta, kp=100 * zeta`` is the textbook law).
 
     An optional first-order low-pass at ``lowpass_rad_s`` filters the torque (default None:
@@ -422,7 +554,7 @@ class ZTorque(_SetPoints):
     Parameters
     ----------
     env : the env
-    rpm, wob_n : speed set point (rpm) and WOB set point (N)
+    rpm, wob_n : speed set point (rpm) and WOB set point (N) (see the module docstring)
     impedance : float, optional
         The matched impedance Z (N m s); default p zeta, chosen on the model (see above).
     highpass_rad_s : float, optional
@@ -431,15 +563,22 @@ class ZTorque(_SetPoints):
         Corner of an extra low-pass on the torque (rad/s); default None (no low-pass).
     kp, ki : float, optional
         Inner speed-loop gains (torque mode only); default chosen on the model, ki = 2 kp.
+    scenario : dict, optional
+        The string (pipe length, damping ratio) and bit friction coefficient the gains are
+        computed on; default the env's nominal scenario (see :class:`SoftSpeed`).
+    on_infeasible : str
+        "raise" (default): :class:`TuningError` when no (Z, kp) of the grids keeps the sampled
+        loop stable; "least-unstable": take the least unstable pair (``tuning_feasible`` False).
     """
 
     supported_control_modes = ("torque", "speed")
     state_size = 3  # high-pass state, low-pass state, inner integral
 
-    def __init__(self, env, rpm: float = DEFAULT_RPM, wob_n: float = DEFAULT_WOB_N,
+    def __init__(self, env, rpm: float | None = None, wob_n: float | None = None,
                  impedance: float | None = None, highpass_rad_s: float | None = None,
-                 lowpass_rad_s: float | None = None, kp: float | None = None, ki: float | None = None):
-        super().__init__(env, rpm, wob_n)
+                 lowpass_rad_s: float | None = None, kp: float | None = None, ki: float | None = None, *,
+                 scenario: dict | None = None, on_infeasible: str = "raise"):
+        super().__init__(env, rpm, wob_n, scenario=scenario, on_infeasible=on_infeasible)
         if impedance is not None and not float(impedance) > 0:
             raise ValueError(f"impedance must be a finite number > 0, got {impedance!r}")
         self.highpass_rad_s = _gain("highpass_rad_s", self.stick_slip_frequency_rad_s / 5.0
@@ -464,26 +603,22 @@ class ZTorque(_SetPoints):
             self.impedance, self.kp = z_grid[0], kp_grid[0]
         else:
             key = self._cache_key(kp_grid, z_grid, ki, self.highpass_rad_s, self.lowpass_rad_s)
-            if key not in _TUNING_CACHE:
-                _TUNING_CACHE[key] = self._tune(kp_grid, z_grid, ki_of)
-            self.impedance, self.kp = _TUNING_CACHE[key]
+            self.impedance, self.kp = self._tune(key, kp_grid, z_grid, ki_of)
         self.ki = ki_of(self.kp)
 
     Z_GRID = (1.0, 1.25, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0, 12.0, 16.0, 20.0, 25.0, 32.0)
 
-    def _tune(self, kp_grid, z_grid, ki_of):
-        tuner = _Tuner(self, drive=self.control_mode == "speed")
-        best, choice = -math.inf, (z_grid[-1], kp_grid[-1])  # fallback: the softest torque feedback
-        for z in z_grid:
-            for kp in kp_grid:
-                self.impedance, self.kp, self.ki = z, kp, ki_of(kp)
-                feasible, score = tuner.score(self.linear_model(discrete=True)[0])
-                if feasible and score > best:
-                    best, choice = score, (z, kp)
-        if best == -math.inf:
-            warnings.warn("ZTorque: no (impedance, kp) of the grids keeps the sampled loop stable on the model; "
-                          "using the softest torque feedback", RuntimeWarning, stacklevel=3)
-        return choice
+    def _tune(self, key, kp_grid, z_grid, ki_of):
+        def law(pair):
+            self.impedance, self.kp = pair
+            self.ki = ki_of(self.kp)
+            return self.linear_model(discrete=True)[0]
+
+        zeta = self.impedance_n_m_s
+        what = "(impedance, kp) pairs" if self.control_mode == "torque" else "impedances"
+        return self._search(key, [(z, kp) for z in z_grid for kp in kp_grid], law, what,
+                            lambda pair: f"Z = {pair[0]:.4g} N m s ({pair[0] / zeta:.3g} zeta), "
+                                         f"kp = {pair[1]:.4g} N m s")
 
     # the law, linear in (memory, w - w_set, T_string): returns (speed command deviation,
     # raw torque, speed error, next memory without the anti-windup)
@@ -508,7 +643,8 @@ class ZTorque(_SetPoints):
         w = self.surface_speed(obs)
         torque = self.surface_torque(obs)
         if self.control_mode == "torque" and self.ki > 0:
-            z = (self.motor_torque_command(obs) - self.kp * (self.speed_set_rad_s - w)) / self.ki
+            speed_set, _ = self.set_points(obs)
+            z = (self.motor_torque_command(obs) - self.kp * (speed_set - w)) / self.ki
         else:
             z = np.zeros_like(w)
         return np.stack([torque, np.zeros_like(w), z], axis=1)
@@ -516,14 +652,17 @@ class ZTorque(_SetPoints):
     def _act(self, obs, memory):
         w = self.surface_speed(obs)
         torque_s = self.surface_torque(obs)
-        n = w.shape[0]
-        cmd_dev, raw, err, nxt = self._core(memory, w - self.speed_set_rad_s, torque_s, self.control_dt_s)
+        speed_set, wob = self.set_points(obs)
+        cmd_dev, raw, err, nxt = self._core(memory, w - speed_set, torque_s, self.control_dt_s)
         if self.control_mode == "speed":
-            return self.to_action(self.clip_speed(self.speed_set_rad_s + cmd_dev), np.full(n, self.wob_n)), nxt
+            cmd = speed_set + cmd_dev
+            # ROP task: the env's rpm_range; set-point task: to_action clips the offset
+            cmd = np.maximum(cmd, 0.0) if self.set_point_task else self.clip_speed(cmd)
+            return self.to_action(cmd, wob, obs), nxt
         motor = self.clip_torque(raw)
         frozen = (raw != motor) & (err * (raw - motor) > 0)
         nxt[:, 2] = np.where(frozen, memory[:, 2], nxt[:, 2])
-        return self.to_action(motor, np.full(n, self.wob_n)), nxt
+        return self.to_action(motor, wob, obs), nxt
 
     def linear_model(self, discrete: bool = False):
         """The law to the motor torque (torque mode) or to the speed set point (speed mode)."""

@@ -240,16 +240,18 @@ def loop_quality(poles, upper_rad_s: float) -> tuple[float, float, float]:
 
 def controller_poles(controller, discrete: bool = False, model: str = "fe", damping_ratio: float | None = None,
                      bit_damping_n_m_s: float | None = None) -> np.ndarray:
-    """Closed-loop poles of the env's nominal string under a controller's ``linear_model``.
+    """Closed-loop poles of the controller's string (its ``scenario``; the env's nominal string
+    without one) under a controller's ``linear_model``.
 
     model: "fe" (every FE torsional mode) or "env" (the env's reduced-order basis);
     discrete: the law as implemented at its sample time, else continuous; the bit friction
-    linearised at the controller's set points (``speed_set_rad_s``, ``wob_n``) unless
-    ``bit_damping_n_m_s`` is given.
+    linearised at the controller's set points (``speed_set_rad_s``, ``wob_n``) with its
+    scenario's friction coefficient unless ``bit_damping_n_m_s`` is given.
     """
     d = controller.dynamics
     tm = _model(controller, model, damping_ratio)
-    c = (bit_friction_slope_n_m_s(d, controller.speed_set_rad_s, controller.wob_n)
+    c = (bit_friction_slope_n_m_s(d, controller.speed_set_rad_s, controller.wob_n,
+                                  getattr(controller, "friction_coefficient", None))
          if bit_damping_n_m_s is None else float(bit_damping_n_m_s))
     ss, dt = controller.linear_model(discrete=discrete)
     drive = (controller.drive_kp, controller.drive_ki) if controller.linear_output == "speed" else None
@@ -260,9 +262,7 @@ def _model(controller, model: str, damping_ratio: float | None) -> TorsionalMode
     if model == "fe":
         return torsional_model(controller.dynamics, damping_ratio=damping_ratio)
     if model == "env":
-        from .base import nominal_simulator
-
-        return simulator_torsional_model(nominal_simulator(controller.env), damping_ratio=damping_ratio)
+        return simulator_torsional_model(controller.simulator, damping_ratio=damping_ratio)
     raise ValueError(f"model must be 'fe' or 'env', got {model!r}")
 
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import drill_env  # noqa: F401  (registers the ids)
-from agents import CONTROLLERS, FixedSpeed, SB3Policy, SoftSpeed, StiffPI, ZTorque
+from agents import CONTROLLERS, FixedSpeed, SB3Policy, SoftSpeed, StiffPI, TuningError, ZTorque
 from agents.base import RPM, unwrap_env
 from agents.linear import (
     controller_first_mode_damping,
@@ -341,7 +341,8 @@ def test_controller_registry():
 
 @pytest.mark.parametrize("name, env_id", [("fixed-speed", "DrillEnv/StickSlip-v0"),
                                           ("soft-speed", "DrillEnv/StickSlipTorque-v0"),
-                                          ("z-torque", "DrillEnv/StickSlipTorque-v0")])
+                                          ("z-torque", "DrillEnv/StickSlipTorque-v0"),
+                                          ("z-torque", "DrillEnv/SetPoint-v0")])
 def test_controllers_drive_the_native_vector_env_as_single_envs(name, env_id):
     # one controller on N sub-envs (batched predict) acts as N controllers on N single envs,
     # through the vector env's next-step autoresets
@@ -371,3 +372,178 @@ def test_controllers_drive_the_native_vector_env_as_single_envs(name, env_id):
         obs, _, _, _, _ = venv.step(actions)
         np.testing.assert_allclose(obs, np.array(single_obs), rtol=1e-6, atol=1e-6)
     assert compared >= n * 2 * horizon - n
+
+
+# ------------------------------------------------------------------ set-point task
+SP_OPTIONS = {"rpm": 110.0, "wob_n": 100e3, "friction_coefficient": 0.04, "pipe_length_m": 1000.0,
+              "damping_ratio": 0.005}
+SP_SCENARIO = {k: SP_OPTIONS[k] for k in ("pipe_length_m", "damping_ratio", "friction_coefficient")}
+
+
+def _set_point_env(env_id="DrillEnv/SetPoint-v0", **kwargs):
+    kwargs.setdefault("initial_state", "steady")
+    kwargs.setdefault("episode_s", 1.0)
+    return gym.make(env_id, **kwargs)
+
+
+@pytest.mark.parametrize("env_id", ["DrillEnv/SetPoint-v0", "DrillEnv/SetPointSurface-v0"])
+def test_fixed_speed_holds_the_set_points_exactly(env_id):
+    env = _set_point_env(env_id)
+    ctrl = FixedSpeed(env)
+    assert ctrl.follows_target_speed and ctrl.follows_target_wob
+    assert ctrl.rpm == env.unwrapped.initial_rpm and ctrl.wob_n == env.unwrapped.initial_wob_n  # tuning point
+    targets = set()
+    for seed in range(3):  # drawn set points
+        obs, info = env.reset(seed=seed)
+        targets.add(info["target_speed_rad_s"])
+        for _ in range(3):
+            action, _ = ctrl.predict(obs)
+            np.testing.assert_array_equal(action, 0.0)
+            obs, _, _, _, info = env.step(action)
+            assert info["speed_set_point_rad_s"] == info["target_speed_rad_s"]
+            assert info["wob_set_point_n"] == info["target_wob_n"]
+    assert len(targets) == 3
+    # explicit set points: commanded as offsets from the episode's targets
+    ctrl = FixedSpeed(env, rpm=95.0, wob_n=90e3)
+    obs, info = env.reset(options={"rpm": 110.0, "wob_n": 100e3})
+    _, _, _, _, info = env.step(ctrl.predict(obs)[0])
+    assert info["speed_set_point_rad_s"] == pytest.approx(95.0 * RPM, rel=1e-6)
+    assert info["wob_set_point_n"] == pytest.approx(90e3, rel=1e-6)
+    env.close()
+
+
+@pytest.mark.parametrize("mode", ["speed", "torque"])
+def test_set_point_actions_match_the_env_mapping(mode):
+    env = _set_point_env(control_mode=mode)
+    u = env.unwrapped
+    ctrl = (FixedSpeed if mode == "speed" else StiffPI)(env)
+    obs, _ = env.reset(seed=4)
+    batch = np.stack([obs, obs])
+    batch[1, -2], batch[1, -1] = 0.8, 1.2  # another row, other targets
+    target_rpm = batch[:, -2].astype(float) * u.speed_scale_rad_s / RPM
+    target_wob = batch[:, -1].astype(float) * u.wob_scale_n
+    rpm, wob, torque = target_rpm + np.array([-12.0, 25.0]), target_wob * np.array([0.93, 1.1]), np.array([4e3, 9e3])
+    first = rpm * RPM if mode == "speed" else torque
+    expected = np.stack(u.params.actions_for(rpm, wob, torque, target_rpm, target_wob), axis=-1)
+    np.testing.assert_allclose(ctrl.to_action(first, wob, batch), expected, atol=1e-6)
+    with pytest.raises(ValueError, match="observation"):
+        ctrl.to_action(first, wob)
+    env.close()
+
+
+def test_controllers_follow_each_rows_targets():
+    """Rows with other targets: each controller acts on its own row's set points."""
+    env = _set_point_env(control_mode="torque")
+    obs, _ = env.reset(seed=0)
+    batch = np.stack([obs, obs, obs]).astype(np.float64)
+    batch[:, -2] = [0.6, 1.0, 1.5]  # targets 66, 110, 165 rpm
+    batch[:, 0] = batch[:, -2]  # the top at its target
+    for cls in (StiffPI, SoftSpeed, ZTorque):
+        ctrl = cls(env)
+        action, _ = ctrl.predict(batch, episode_start=np.ones(3, bool))
+        # at its target the PI's first command is the motor torque the env reports (bumpless)
+        if cls is not ZTorque:
+            np.testing.assert_allclose(action[:, 0], action[0, 0], atol=1e-6)
+        np.testing.assert_allclose(action[:, 1], 0.0, atol=1e-6)  # each row's target WOB
+        action2, _ = ctrl.predict(batch + np.array([[0.01] + [0.0] * (batch.shape[1] - 1)]))
+        assert np.all(action2[:, 0] < action[:, 0] + 1e-6)  # faster than the target: less torque
+    speed_env = _set_point_env()
+    ctrl = ZTorque(speed_env)
+    obs, _ = speed_env.reset(seed=0)
+    rows = np.stack([obs, obs])
+    rows[:, -2] = [0.7, 1.3]
+    action, _ = ctrl.predict(rows, episode_start=np.ones(2, bool))
+    np.testing.assert_allclose(action, 0.0, atol=1e-6)  # no torque fluctuation yet: hold each target
+    env.close()
+    speed_env.close()
+
+
+def _ssi_run(ctrl_factory, control_mode, seconds=60.0, settle_s=20.0):
+    env = gym.make("DrillEnv/SetPoint-v0", control_mode=control_mode, episode_s=seconds)
+    ctrl = ctrl_factory(env)
+    obs, info = env.reset(seed=0, options=dict(SP_OPTIONS, initial_state="stick-slip"))
+    bit, done = [], False
+    while not done:
+        action, _ = ctrl.predict(obs)
+        obs, _, terminated, truncated, info = env.step(action)
+        assert not terminated
+        if info["time_s"] >= settle_s - 1e-9:
+            bit.append(info["bit_speed_rad_s"])
+        done = terminated or truncated
+    env.close()
+    bit = np.array(bit)
+    assert info["time_s"] == pytest.approx(seconds)
+    return (bit.max() - bit.min()) / (2.0 * bit.mean())
+
+
+def test_ztorque_cures_stick_slip_on_the_set_point_task():
+    """DrillEnv/SetPoint-v0, 110 rpm / 100 kN / mu 0.04 / 1000 m / 0.5 %, from developed
+    stick-slip, 60 s: SSI over 20-60 s of the bit speed."""
+    fixed = _ssi_run(FixedSpeed, "speed")
+    zt = _ssi_run(lambda e: ZTorque(e, scenario=SP_SCENARIO), "torque")
+    assert fixed > 0.5
+    assert zt < 0.2 * fixed, (zt, fixed)
+
+
+def test_tuning_follows_the_scenario_string():
+    env = _set_point_env(control_mode="torque")
+    short = {"pipe_length_m": 1000.0}
+    long = {"pipe_length_m": 2500.0}
+    for cls in (SoftSpeed, ZTorque):
+        a, b = cls(env, scenario=short), cls(env, scenario=long)
+        assert b.impedance_n_m_s == pytest.approx(a.impedance_n_m_s)  # same pipe
+        assert b.stick_slip_frequency_rad_s < 0.7 * a.stick_slip_frequency_rad_s  # longer: slower
+        assert b.top_drive_inertia_kg_m2 == a.top_drive_inertia_kg_m2
+        assert (b.kp, b.ki) != (a.kp, a.ki)
+        assert a.tuning_feasible and b.tuning_feasible
+        d = b.describe()
+        assert d["tuning_feasible"] is True and d["scenario"]["pipe_length_m"] == 2500.0
+        assert d["kp_n_m_s"] == b.kp and d["ki_n_m"] == b.ki
+        for model in ("fe", "env"):  # stable on its own scenario's models
+            poles = controller_poles(b, discrete=True, model=model)
+            z1, _, max_re = loop_quality(poles, b.band_rad_s)
+            assert max_re <= 1e-6 and z1 > 0.05, (cls.__name__, model, z1, max_re)
+    # the model is the one the env simulates for that scenario, the friction the scenario's
+    env.reset(options={"pipe_length_m": 2500.0, "damping_ratio": 0.01})
+    ctrl = SoftSpeed(env, scenario={"pipe_length_m": 2500.0, "damping_ratio": 0.01, "friction_coefficient": 0.05})
+    assert ctrl.simulator is env.unwrapped.simulator
+    assert ctrl.friction_coefficient == 0.05 and ctrl.dynamics.options.damping_ratio == 0.01
+    assert SoftSpeed(env, scenario={"friction_coefficient": 0.05}).kp != SoftSpeed(env).kp  # the cache knows
+    # an env's info["scenario"] goes in as it is (its set points are the tuning point)
+    _, info = env.reset(seed=3)
+    ctrl = ZTorque(env, scenario=info["scenario"])
+    assert ctrl.rpm == pytest.approx(info["scenario"]["rpm"]) and ctrl.follows_target_speed
+    with pytest.raises(ValueError, match="unknown scenario"):
+        SoftSpeed(env, scenario={"pipe_length": 900.0})
+    with pytest.raises(ValueError, match="pipe_length_m"):
+        SoftSpeed(env, scenario={"pipe_length_m": -1.0})
+    env.close()
+
+
+def test_no_stable_gain_raises_tuning_error(torque_env, monkeypatch):
+    # 60 rpm at 100 kN: the bit's velocity weakening beats every SoftSpeed gain (first mode grows)
+    kwargs = dict(rpm=60.0, wob_n=100e3, scenario={"friction_coefficient": 0.04, "pipe_length_m": 1000.0})
+    with pytest.raises(TuningError, match=r"SoftSpeed.*rpm = 60.*pipe_length_m: 1000.*friction_coefficient: 0.04"):
+        SoftSpeed(torque_env, **kwargs)
+    assert issubclass(TuningError, ValueError)
+    # least-unstable: the slowest-growing gain of the grid (here inside it), reported infeasible
+    ctrl = SoftSpeed(torque_env, on_infeasible="least-unstable", **kwargs)
+    d = ctrl.describe()
+    assert d["tuning_feasible"] is False and d["tuning_growth_1_s"] > 0 and d["kp_n_m_s"] == ctrl.kp
+    zeta = ctrl.impedance_n_m_s
+    growth = {}
+    for p in SoftSpeed.P_GRID[::4] + (ctrl.kp / zeta,):
+        other = SoftSpeed(torque_env, kp=p * zeta, **kwargs)
+        assert other.tuning_feasible is None  # gains given: nothing tuned
+        growth[p] = max(loop_quality(controller_poles(other, discrete=True, model=m), other.band_rad_s)[2]
+                        for m in ("fe", "env"))
+    assert growth[ctrl.kp / zeta] == pytest.approx(min(growth.values()))
+    assert SoftSpeed.P_GRID[0] < ctrl.kp / zeta < SoftSpeed.P_GRID[-1]  # not a fixed end of the grid
+    with pytest.raises(TuningError, match="ZTorque"):
+        ZTorque(torque_env, **kwargs)
+    with pytest.raises(ValueError, match="on_infeasible"):
+        SoftSpeed(torque_env, on_infeasible="fallback")
+    # the nominal scenario with a grid of only unstable gains (textbook-soft p <= 1)
+    monkeypatch.setattr(SoftSpeed, "P_GRID", (0.5, 1.0))
+    with pytest.raises(TuningError, match=r"rpm = 110.*pipe_length_m: 1000"):
+        SoftSpeed(torque_env)
