@@ -26,7 +26,8 @@ included in speed mode), which :mod:`agents.linear` closes around the modal mode
 string to give the closed-loop damping of the first torsional mode.
 
 Set points.  ``rpm`` and ``wob_n`` are the speed (rpm) and WOB (N) set points.  ROP-task envs:
-default 110 rpm and 100 kN.  Set-point envs (``task="set-point"``): with ``rpm=None``
+default the ``scenario`` dict's ``rpm`` / ``wob_n`` if it has them, else 110 rpm and 100 kN.
+Set-point envs (``task="set-point"``): with ``rpm=None``
 (``wob_n=None``), the default, the controller holds the episode's target speed (WOB), read
 from the observation (obs[-2], obs[-1]) row by row at every step, and is tuned at the
 scenario's ``rpm`` (``wob_n``) if the ``scenario`` dict has one, else the env's
