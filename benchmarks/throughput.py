@@ -1,11 +1,13 @@
 """Env steps per second: single env, SyncVectorEnv, the native vector env, and yardsticks.
 
-    python benchmarks/throughput.py                 # all rows, about 1-2 minutes
+    python benchmarks/throughput.py                 # all rows, about 2-3 minutes
     python benchmarks/throughput.py --sizes 1 1024 --seconds 2 --json out.json
+    python benchmarks/throughput.py --ids DrillEnv/SetPoint-v0 --sizes 1024
 
-Rows (random actions drawn up front; each measurement covers whole 600-step episodes, so the
-resets are included: the default reset state is cached, a randomised one costs its 120 s
-warm-up):
+Rows, for each id of ``--ids`` (default ``DrillEnv/StickSlip-v0`` and ``DrillEnv/SetPoint-v0``,
+each at its default control period: 0.1 s and 0.02 s; random actions drawn up front; each
+measurement covers whole episodes, so the resets are included: the default reset state is
+cached, a randomised one, as every set-point episode, costs its warm-up of 120-130 s):
 
 * ``DrillEnv/StickSlip-v0`` single env (``gym.make``: TimeLimit and the passive checks);
 * Gymnasium's ``SyncVectorEnv`` of N single envs;
@@ -35,7 +37,13 @@ import numpy as np
 import drill_env  # noqa: F401  (registers the ids)
 
 ENV_ID = "DrillEnv/StickSlip-v0"
-EPISODE_STEPS = 600  # the registered time limit
+SET_POINT_ID = "DrillEnv/SetPoint-v0"
+EPISODE_STEPS = 600  # 60 s at the ROP ids' 0.1 s
+
+
+def episode_steps(env_id: str) -> int:
+    """Steps of one episode of an id (its 60 s at its default control period)."""
+    return int(gym.make(env_id).unwrapped.max_episode_steps or EPISODE_STEPS)
 
 
 def _rate(step, n_envs: int, seconds: float, repeats: int, chunk: int = EPISODE_STEPS) -> float:
@@ -70,12 +78,13 @@ def single_env(env_id: str, seconds: float, repeats: int, **kwargs) -> float:
             env.reset()
 
     step()
-    rate = _rate(step, 1, seconds, repeats)
+    chunk = getattr(env.unwrapped, "max_episode_steps", None) or EPISODE_STEPS
+    rate = _rate(step, 1, seconds, repeats, chunk)
     env.close()
     return rate
 
 
-def vector_env(envs, seconds: float, repeats: int) -> float:
+def vector_env(envs, seconds: float, repeats: int, chunk: int = EPISODE_STEPS) -> float:
     envs.reset(seed=0)
     n = envs.num_envs
     actions = np.random.default_rng(0).uniform(-1, 1, (64,) + envs.action_space.shape).astype(envs.action_space.dtype)
@@ -87,13 +96,14 @@ def vector_env(envs, seconds: float, repeats: int) -> float:
 
     for _ in range(3):
         step()
-    rate = _rate(step, n, seconds, repeats)
+    rate = _rate(step, n, seconds, repeats, chunk)
     envs.close()
     return rate
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--ids", nargs="+", default=[ENV_ID, SET_POINT_ID], help="env ids to time")
     p.add_argument("--sizes", type=int, nargs="+", default=[1, 16, 256, 1024], help="native vector env sizes")
     p.add_argument("--sync-size", type=int, default=16, help="SyncVectorEnv size")
     p.add_argument("--seconds", type=float, default=2.0, help="time per measurement")
@@ -120,26 +130,30 @@ def main(argv=None) -> int:
         rows[name] = value
         print(f"{name:>44s}: {value:12,.0f} steps/s", flush=True)
 
-    show(f"{ENV_ID} single env", single_env(ENV_ID, args.seconds, args.repeats))
-    sync = gym.make_vec(ENV_ID, num_envs=args.sync_size, vectorization_mode="sync")
-    show(f"SyncVectorEnv x {args.sync_size}", vector_env(sync, args.seconds, args.repeats))
-    for n in args.sizes:
-        envs = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point")
-        show(f"native vector env x {n}", vector_env(envs, args.seconds, args.repeats))
-    if args.randomize:
-        n = max(args.sizes)
-        envs = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", randomize=True)
-        show(f"native vector env x {n} (randomize)", vector_env(envs, args.seconds, args.repeats))
+    for env_id in args.ids:
+        chunk = episode_steps(env_id)
+        show(f"{env_id} single env", single_env(env_id, args.seconds, args.repeats))
+        if env_id == args.ids[0]:
+            sync = gym.make_vec(env_id, num_envs=args.sync_size, vectorization_mode="sync")
+            show(f"{env_id} SyncVectorEnv x {args.sync_size}", vector_env(sync, args.seconds, args.repeats, chunk))
+        for n in args.sizes:
+            envs = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
+            show(f"{env_id} native vector env x {n}", vector_env(envs, args.seconds, args.repeats, chunk))
+        if args.randomize and env_id == ENV_ID:
+            n = max(args.sizes)
+            envs = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", randomize=True)
+            show(f"{env_id} native vector env x {n} (randomize)", vector_env(envs, args.seconds, args.repeats, chunk))
     show("Pendulum-v1 single env", single_env("Pendulum-v1", args.seconds, args.repeats))
     cart = gym.make_vec("CartPole-v1", num_envs=1024, vectorization_mode="vector_entry_point")
     show("CartPoleVectorEnv x 1024", vector_env(cart, args.seconds, args.repeats))
 
-    single = rows[f"{ENV_ID} single env"]
-    biggest = f"native vector env x {max(args.sizes)}"
-    print(f"ratio {biggest} / single env: {rows[biggest] / single:.1f}")
-    print(f"ratio {biggest} / Pendulum-v1 single env: {rows[biggest] / rows['Pendulum-v1 single env']:.2f}")
-    print(f"ratio {biggest} / CartPoleVectorEnv x 1024: {rows[biggest] / rows['CartPoleVectorEnv x 1024']:.3f}")
-    print(f"ratio single env / Pendulum-v1: {single / rows['Pendulum-v1 single env']:.3f}")
+    for env_id in args.ids:
+        single = rows[f"{env_id} single env"]
+        biggest = f"{env_id} native vector env x {max(args.sizes)}"
+        print(f"ratio {biggest} / single env: {rows[biggest] / single:.1f}")
+        print(f"ratio {biggest} / Pendulum-v1 single env: {rows[biggest] / rows['Pendulum-v1 single env']:.2f}")
+        print(f"ratio {biggest} / CartPoleVectorEnv x 1024: {rows[biggest] / rows['CartPoleVectorEnv x 1024']:.3f}")
+        print(f"ratio {env_id} single env / Pendulum-v1: {single / rows['Pendulum-v1 single env']:.3f}")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump({"steps_per_s": rows, "modes": sim.n_modes, "elements": model.mesh.n_elements,

@@ -105,7 +105,8 @@ _ALGO_SOURCES = {
 _OFF_POLICY = ("sac", "td3", "tqc")
 
 #: keys of a hyperparameter entry handled here (all other keys go to the algorithm)
-_SCRIPT_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "env_kwargs", "noise_type", "noise_std")
+_SCRIPT_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "env_kwargs", "noise_type", "noise_std", "residual",
+                "residual_scale", "residual_kwargs")
 #: Zoo keys this script does not implement: rejected rather than silently ignored
 _UNSUPPORTED_KEYS = ("env_wrapper", "frame_stack", "callback", "vec_env_wrapper", "normalize_kwargs")
 _SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")
@@ -658,12 +659,15 @@ def train(
         else:
             env = make_vec_env(factory, n_envs=n_envs_, seed=seed, env_kwargs=make_kwargs, vec_env_cls=vec_cls,
                                monitor_dir=str(run_dir))
+        residual = _residual_wrapper(used)
+        if residual is not None:
+            env = residual(env)
         if normalize is not None:
             env = VecNormalize(env, **normalize)
         model, callbacks, eval_env = _build(cls, policy, env, factory, make_kwargs, normalize, algo_kwargs, run_dir,
                                             n_envs_, seed, device, verbose, eval_freq, eval_episodes, save_freq,
                                             native=env_id if vec_env == "native" else None,
-                                            gym_packages=gym_packages)
+                                            gym_packages=gym_packages, residual=residual)
     except BaseException:
         # nothing was trained: leave no half-made run folder behind
         for e in (env, eval_env):
@@ -712,7 +716,7 @@ def train(
 
 
 def _build(cls, policy, env, factory, make_kwargs, normalize, algo_kwargs, run_dir, n_envs_, seed, device,
-           verbose, eval_freq, eval_episodes, save_freq, native=None, gym_packages=()):
+           verbose, eval_freq, eval_episodes, save_freq, native=None, gym_packages=(), residual=None):
     """The model and its callbacks (EvalCallback on a separate env, CheckpointCallback, info logger)."""
     from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
     from stable_baselines3.common.env_util import make_vec_env
@@ -731,6 +735,8 @@ def _build(cls, policy, env, factory, make_kwargs, normalize, algo_kwargs, run_d
             eval_env = make_native_vec_env(native, 1, seed + 10_000, make_kwargs, gym_packages)
         else:
             eval_env = make_vec_env(factory, n_envs=1, seed=seed + 10_000, env_kwargs=make_kwargs)
+        if residual is not None:
+            eval_env = residual(eval_env)
         if normalize is not None:
             # statistics copied from the training env before each evaluation (EvalCallback syncs
             # VecNormalize envs); no update, raw rewards for the score
@@ -745,6 +751,24 @@ def _build(cls, policy, env, factory, make_kwargs, normalize, algo_kwargs, run_d
     model = cls(policy, env, seed=seed, device=device, verbose=verbose, **algo_kwargs)
     return model, callbacks, eval_env
 
+
+
+def _residual_wrapper(used: Mapping):
+    """A function wrapping a VecEnv in the residual over a classical controller when the
+    hyperparameters say ``residual: <controller name>`` (``residual_scale``: the learned
+    part's range per action entry, default (0.25, 1.0); ``residual_kwargs``: the base
+    controller's keyword arguments), else None.  See :mod:`agents.residual`."""
+    base = used.get("residual")
+    if not base:
+        return None
+    from agents.residual import _check_scale, residual_vec_env
+
+    scale = used.get("residual_scale", (0.25, 1.0))
+    if isinstance(scale, str):
+        scale = safe_literal(scale)
+    scale = _check_scale(scale)
+    kwargs = parse_mapping("residual_kwargs", used.get("residual_kwargs") or {})
+    return functools.partial(residual_vec_env, base=str(base), scale=tuple(scale.tolist()), base_kwargs=kwargs)
 
 
 def _python_call(algo, env_id, args) -> str:

@@ -273,16 +273,23 @@ class StickSlipBatch:
                 self.noise[r] = rng.standard_normal((self.noise.shape[1], 3))
                 self.noise_pos[r] = 0
         # warm-ups: each new reset state computed once (all string models in one parallel kernel
-        # call for many rows), cached, and copied to the other rows that asked for it
-        by_warm: dict = {}
-        for key, (warm, k, todo) in pending.items():
-            by_warm.setdefault(warm, {}).setdefault(k, []).append((key, todo))
-        for warm, by_model in by_warm.items():
-            if warm > 0:
-                self._warm_up({k: np.array([todo[0] for _, todo in items], dtype=np.int64)
-                               for k, items in by_model.items()}, warm)
-            for k, items in by_model.items():
-                self._cache_reset_states(self.simulators[k], items)
+        # call for many rows), cached, and copied to the other rows that asked for it.  Rows
+        # of different warm-up lengths advance together in stages: all pending rows to the
+        # shortest length, the rest on to the next, and so on (few calls, wide tiles)
+        entries = [(warm, k, key, todo) for key, (warm, k, todo) in pending.items()]
+        done = 0
+        for level in sorted({warm for warm, _, _, _ in entries if warm > 0}):
+            active: dict = {}
+            for warm, k, _, todo in entries:
+                if warm >= level:
+                    active.setdefault(k, []).append(todo[0])
+            self._warm_up({k: np.array(r, dtype=np.int64) for k, r in active.items()}, level - done)
+            done = level
+        by_model: dict = {}
+        for _, k, key, todo in entries:
+            by_model.setdefault(k, []).append((key, todo))
+        for k, items in by_model.items():
+            self._cache_reset_states(self.simulators[k], items)
         if regroup or not self._groups:
             self._rebuild_groups()
         # the first record of each new episode, then its observation and info

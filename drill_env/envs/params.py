@@ -33,6 +33,7 @@ SET_POINT_DAMPING_GRID = (0.0025, 0.005, 0.01, 0.015)
 #: episode finite in memory and time
 MAX_EPISODE_S = 1e5
 MAX_WARMUP_S = 3600.0
+JITTER_LEVELS = 32  # warm-up lengths drawn (warmup_s + warmup_jitter_s * k / 31, k = 0 ... 31)
 TASKS = ("rop", "set-point")
 
 
@@ -328,9 +329,12 @@ class StickSlipParams:
         if not 0.0 <= scenario["damping_ratio"] < 1.0:
             raise ValueError(f"reset option damping_ratio must be in [0, 1), got {scenario['damping_ratio']!r}")
         # the warm-up into stick-slip lasts warmup_s plus a random part (the seed sets the
-        # phase of the stick-slip cycle the episode starts in)
-        scenario["warmup_s"] = self.warmup_s + (float(rng.uniform(0.0, self.warmup_jitter_s))
-                                                if self.warmup_jitter_s > 0 and rng is not None else 0.0)
+        # phase of the stick-slip cycle the episode starts in), on a grid of JITTER_LEVELS
+        # values so that many resets share a few warm-up lengths (one kernel call each)
+        jitter = 0.0
+        if self.warmup_jitter_s > 0 and rng is not None:
+            jitter = self.warmup_jitter_s * float(rng.integers(JITTER_LEVELS)) / (JITTER_LEVELS - 1)
+        scenario["warmup_s"] = self.warmup_s + jitter
         initial_state = options.get("initial_state", self.initial_state)
         if initial_state not in ("steady", "stick-slip"):
             raise ValueError(f"initial_state must be 'steady' or 'stick-slip', got {initial_state!r}")

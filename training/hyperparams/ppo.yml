@@ -31,3 +31,31 @@ default: &default
 DrillEnv/StickSlip-v0:
   <<: *default
   env_kwargs: "dict(randomize=True)"
+
+# The set-point task (episodes of 60 s at 0.02 s: 3000 steps).  The default policy is a
+# residual over Z-Torque (agents/residual.py): the action is Z-Torque's (torque mode, tuned
+# on the nominal string, set points read from the observation) plus a learned correction of
+# +-0.1 of the motor-torque range (+-3.5 kN m) and the full WOB trim (+-15 %); the policy
+# also sees Z-Torque's action.  gamma 0.995: a horizon of 200 steps = 4 s, about one
+# stick-slip period.
+DrillEnv/SetPoint-v0: &set-point-residual
+  n_timesteps: !!float 1.2e6
+  policy: MlpPolicy
+  n_envs: 16
+  normalize: true
+  n_steps: 256             # rollout of 16 x 256 = 4096 steps
+  batch_size: 512
+  n_epochs: 5
+  gamma: 0.995
+  gae_lambda: 0.95
+  ent_coef: 0.0
+  clip_range: 0.2
+  learning_rate: 3.0e-4
+  max_grad_norm: 0.5
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-1.0)"
+  env_kwargs: "dict(control_mode='torque')"
+  residual: z-torque
+  residual_scale: "(0.1, 1.0)"
+
+DrillEnv/SetPointSurface-v0:
+  <<: *set-point-residual
