@@ -33,6 +33,7 @@ from ..reduced import PARALLEL_MIN_ROWS, ReducedOrderSimulator
 from . import post
 from .params import RPM, SCENARIO_KEYS, SPEED_NOMINAL_RAD_S, TORQUE_NOMINAL_N_M, WOB_NOMINAL_N, StickSlipParams
 
+_HEAD_KEYS = post.INFO_KEYS[: post.I_MSE]  # the info keys every step reports
 NOISE_BLOCK = 256  # sensor-noise triples drawn at a time from a row's generator
 _RESET_CACHE_SIZE = 4096
 _reset_states: OrderedDict = OrderedDict()
@@ -50,14 +51,6 @@ def scenario_config(base: DrillStringConfig, pipe_length_m: float | None) -> Dri
         return base
     segments = (replace(base.segments[0], length_m=float(pipe_length_m)),) + base.segments[1:]
     return base.with_changes(segments=segments)
-
-
-def _scale_into(action, low, span, out) -> None:
-    """out = low + (action + 1) / 2 * span, computed in place in ``out``."""
-    np.add(action, 1.0, out=out)
-    out *= 0.5
-    out *= span
-    out += low
 
 
 def _operator_list(simulators) -> List:
@@ -132,6 +125,8 @@ class StickSlipBatch:
         self.info = np.zeros((B, post.N_INFO))
         self.scenario = {k: np.zeros(B) for k in SCENARIO_KEYS}
         self.pp = self._constants()
+        self.ap = self._action_constants()
+        self._scenario_info: list[dict] = [{} for _ in range(B)]
 
     def _constants(self) -> np.ndarray:
         p = self.params
@@ -164,6 +159,20 @@ class StickSlipBatch:
         # steps an episode lasts (for the twist-off penalty): the time limit, else 60 s
         pp[post.P_EPISODE_STEPS] = p.max_episode_steps or int(math.ceil(60.0 / p.control_dt_s))
         return pp
+
+    def _action_constants(self) -> np.ndarray:
+        p = self.params
+        ap = np.zeros(post.N_ACTION_PARAMS)
+        ap[post.A_SET_POINT_TASK] = 1.0 if p.set_point_task else 0.0
+        ap[post.A_TORQUE_MODE] = self.mode_code
+        ap[post.A_WOB_LO], ap[post.A_WOB_SPAN] = p.wob_range_n[0], p.wob_range_n[1] - p.wob_range_n[0]
+        ap[post.A_WOB_TRIM] = p.wob_trim
+        lo, hi = p.rpm_range
+        ap[post.A_SPEED_LO], ap[post.A_SPEED_SPAN] = lo * RPM, (hi - lo) * RPM
+        ap[post.A_SPEED_OFFSET] = p.speed_offset_rpm * RPM
+        lo, hi = p.torque_range_n_m
+        ap[post.A_TORQUE_LO], ap[post.A_TORQUE_SPAN] = lo, hi - lo
+        return ap
 
     # ------------------------------------------------------------------ models
     def simulator_of(self, scenario: dict) -> ReducedOrderSimulator:
@@ -240,6 +249,7 @@ class StickSlipBatch:
                 regroup = True
             for key in SCENARIO_KEYS:
                 self.scenario[key][r] = scenario[key]
+            self._scenario_info[r] = {key: float(scenario[key]) for key in SCENARIO_KEYS}
             self.scalars[r] = sim.scalar_parameters()
             self.scalars[r, S_MU] = scenario["friction_coefficient"]
             speed0 = scenario["rpm"] * RPM
@@ -340,29 +350,8 @@ class StickSlipBatch:
         """One env step of every row with ``actions`` (B, 2) (finite; clipped to [-1, 1] here).
         Outputs (obs, reward, terminated, info) are written for ``post_rows`` (default all):
         the vector env leaves out the rows it is about to reset."""
-        p = self.params
-        np.clip(actions, -1.0, 1.0, out=self.a_clip)
-        # set point = low + (a + 1) / 2 * (high - low), in place (no temporaries per step)
-        if p.set_point_task:
-            # WOB = set point (1 + trim a1); speed command = set point + offset a0 (>= 0)
-            np.multiply(self.a_clip[:, 1], p.wob_trim, out=self.wob_set)
-            self.wob_set += 1.0
-            self.wob_set *= self.target_wob
-        else:
-            lo, hi = p.wob_range_n
-            _scale_into(self.a_clip[:, 1], lo, hi - lo, self.wob_set)
-        if p.control_mode == "speed" and p.set_point_task:
-            np.multiply(self.a_clip[:, 0], p.speed_offset_rpm * RPM, out=self.speed_set)
-            self.speed_set += self.target_speed
-            np.maximum(self.speed_set, 0.0, out=self.speed_set)
-            self.torque_cmd[:] = 0.0
-        elif p.control_mode == "speed":
-            lo, hi = p.rpm_range
-            _scale_into(self.a_clip[:, 0], lo * RPM, (hi - lo) * RPM, self.speed_set)
-            self.torque_cmd[:] = 0.0
-        else:
-            lo, hi = p.torque_range_n_m
-            _scale_into(self.a_clip[:, 0], lo, hi - lo, self.torque_cmd)
+        post.apply_actions(actions, self.a_clip, self.speed_set, self.wob_set, self.torque_cmd, self.target_speed,
+                           self.target_wob, self.ap)
         if self._all_models is not None:
             ops, tiles, model_rows = self._all_models
             etd2_run_groups(ops, tiles, self.modal, self.frame, self.integrator, self.applied_wob, self.speed_set,
@@ -380,13 +369,13 @@ class StickSlipBatch:
     def info_dict(self, b: int, after_reset: bool) -> dict:
         """The info of row b as the single env returns it (floats; ``twist_off`` and
         ``mse_pa`` only after a step, ``mse_pa`` only when the step stayed finite)."""
-        values = self.info[b]
-        info = {key: float(values[i]) for i, key in enumerate(post.INFO_KEYS[: post.I_MSE])}
+        values = self.info[b].tolist()
+        info = dict(zip(_HEAD_KEYS, values))
         if not after_reset:
             if not math.isnan(values[post.I_MSE]):
-                info["mse_pa"] = float(values[post.I_MSE])
-            info["twist_off"] = bool(values[post.I_TWIST_OFF])
-        info["scenario"] = {key: float(self.scenario[key][b]) for key in SCENARIO_KEYS}
+                info["mse_pa"] = values[post.I_MSE]
+            info["twist_off"] = values[post.I_TWIST_OFF] > 0.5
+        info["scenario"] = dict(self._scenario_info[b])
         return info
 
     def simulator_of_row(self, b: int) -> ReducedOrderSimulator:

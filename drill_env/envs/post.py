@@ -284,6 +284,39 @@ def _post_row(b, rec, first, count, is_reset, a_clip, prev_action, hist, hist_po
     inf_[I_TWIST_OFF] = 1.0 if twist_off else 0.0
 
 
+# action-to-command constants (indices into the float array of apply_actions)
+(A_SET_POINT_TASK, A_TORQUE_MODE, A_WOB_LO, A_WOB_SPAN, A_WOB_TRIM, A_SPEED_LO, A_SPEED_SPAN, A_SPEED_OFFSET,
+ A_TORQUE_LO, A_TORQUE_SPAN) = range(10)
+N_ACTION_PARAMS = 10
+
+
+@njit(cache=True)
+def apply_actions(actions, a_clip, speed_set, wob_set, torque_cmd, target_speed, target_wob, ap):
+    """Actions (B, 2) -> clipped actions and the drive and draw-works commands of every row:
+    ROP task: command = low + (a + 1) / 2 * span on the absolute ranges; set-point task:
+    WOB = target (1 + trim a1), speed command = target + offset a0 (>= 0); torque mode: the
+    motor torque on its range.  One compiled call per step (no per-step temporaries)."""
+    set_point = ap[A_SET_POINT_TASK] > 0.5
+    torque_mode = ap[A_TORQUE_MODE] > 0.5
+    for b in range(actions.shape[0]):
+        a0 = min(max(actions[b, 0], -1.0), 1.0)
+        a1 = min(max(actions[b, 1], -1.0), 1.0)
+        a_clip[b, 0] = a0
+        a_clip[b, 1] = a1
+        if set_point:
+            wob_set[b] = (a1 * ap[A_WOB_TRIM] + 1.0) * target_wob[b]
+        else:
+            wob_set[b] = (a1 + 1.0) * 0.5 * ap[A_WOB_SPAN] + ap[A_WOB_LO]
+        if torque_mode:
+            torque_cmd[b] = (a0 + 1.0) * 0.5 * ap[A_TORQUE_SPAN] + ap[A_TORQUE_LO]
+        else:
+            if set_point:
+                speed_set[b] = max(a0 * ap[A_SPEED_OFFSET] + target_speed[b], 0.0)
+            else:
+                speed_set[b] = (a0 + 1.0) * 0.5 * ap[A_SPEED_SPAN] + ap[A_SPEED_LO]
+            torque_cmd[b] = 0.0
+
+
 @njit(cache=True)
 def post_process(rows, rec, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats, last,
                  speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed, target_wob,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections import deque
 
 import gymnasium as gym
@@ -19,6 +20,11 @@ from .params import (RPM, SPEED_NOMINAL_RAD_S, TORQUE_NOMINAL_N_M,  # noqa: F401
 
 def check_actions(actions, n_envs: int | None) -> np.ndarray:
     """Actions as float64 of shape (2,) (n_envs None) or (n_envs, 2), finite; ValueError otherwise."""
+    if n_envs is None and type(actions) is np.ndarray and actions.shape == (2,) and actions.dtype.kind == "f":
+        # the common case, checked without temporaries
+        a0, a1 = float(actions[0]), float(actions[1])
+        if math.isfinite(a0) and math.isfinite(a1):
+            return actions.astype(np.float64)
     shape = (2,) if n_envs is None else (n_envs, 2)
     try:
         a = np.asarray(actions, dtype=np.float64)
@@ -320,11 +326,12 @@ class StickSlipEnv(ParamsView, gym.Env):
         batch = self._batch
         batch.step(a[None, :], self._rngs)
         info = batch.info_dict(0, after_reset=False)
-        last = batch.last[0]
-        self._render_history.append((info["time_s"], last[post.SURF_SPEED], last[post.BIT_SPEED],
-                                     last[post.SURF_TORQUE], last[post.TOB], last[post.WOB]))
-        if self.render_mode == "human":
-            self.render()
+        if self.render_mode is not None:
+            last = batch.last[0]
+            self._render_history.append((info["time_s"], last[post.SURF_SPEED], last[post.BIT_SPEED],
+                                         last[post.SURF_TORQUE], last[post.TOB], last[post.WOB]))
+            if self.render_mode == "human":
+                self.render()
         limit = self.params.max_episode_steps
         truncated = limit is not None and int(batch.steps[0]) >= limit  # the episode's duration (as TimeLimit)
         return batch.obs[0].copy(), float(batch.reward[0]), bool(batch.terminated[0]), bool(truncated), info
