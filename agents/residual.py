@@ -149,3 +149,42 @@ class ResidualPolicy:
     def describe(self) -> dict:
         return {"controller": f"Residual({self.policy.algo} over {self.base_name})",
                 "observes_downhole": self.observes_downhole, "scale": self.scale.tolist(), "pure": self.pure}
+
+
+def run_config(path) -> dict:
+    """The ``config.yml`` that ``training.train`` wrote beside a saved model ({} if none)."""
+    import os
+
+    config = os.path.join(os.path.dirname(os.path.abspath(os.fspath(path))), "config.yml")
+    if not os.path.exists(config):
+        return {}
+    import yaml
+
+    with open(config) as fh:
+        return yaml.safe_load(fh) or {}
+
+
+def load_policy(path, env, vecnormalize_path=None, pure: bool = False):
+    """The controller of a saved model: a :class:`ResidualPolicy` when its run's config.yml
+    says it was trained as a residual (hyperparameter ``residual``), else an
+    :class:`~agents.sb3.SB3Policy`.  ``pure``: for a residual, the base controller alone."""
+    hp = (run_config(path).get("hyperparams") or {})
+    base = hp.get("residual")
+    if not base:
+        if pure:
+            raise ValueError(f"{path}: not a residual model (its config.yml has no 'residual'), no pure base to run")
+        from .sb3 import SB3Policy
+
+        return SB3Policy(path, env=env, vecnormalize_path=vecnormalize_path)
+    scale = hp.get("residual_scale", (0.25, 1.0))
+    if isinstance(scale, str):
+        import ast
+
+        scale = ast.literal_eval(scale)
+    kwargs = hp.get("residual_kwargs") or {}
+    if isinstance(kwargs, str):
+        from training.train import safe_literal
+
+        kwargs = safe_literal(kwargs)
+    return ResidualPolicy(path, env, base=str(base), scale=scale, base_kwargs=dict(kwargs),
+                          vecnormalize_path=vecnormalize_path, pure=pure)

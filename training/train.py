@@ -445,7 +445,8 @@ def _callbacks_module():
         (stick-slip severity, ROP, the reward terms) under ``env/`` in tensorboard."""
 
         KEYS = ("stick_slip_severity", "stick_fraction", "rop_m_per_h", "surface_torque_fluctuation",
-                "reward_stick_slip", "reward_rop", "reward_torque", "reward_action")
+                "reward_stick_slip", "reward_rop", "reward_torque", "reward_action", "reward_tracking", "reward_wob",
+                "reward_twist_off")
 
         def _on_step(self) -> bool:
             for info in self.locals.get("infos", ()):
