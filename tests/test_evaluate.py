@@ -116,6 +116,7 @@ def test_failures_count_as_worst_in_the_statistics():
     agg = out["aggregate"]
     assert agg["a"]["scenarios_ssi_below_0_2"] == ["s2"] and agg["a"]["twist_offs"] == 2
     assert out["z_torque_above_0_5"] == ["s1"] and out["no_stable_gain"] == {"z-torque": ["s2"]}
+    assert out["common_scenarios"] == ["s1"] and agg["a"]["common"]["median_ssi"] == math.inf  # like for like
     lo, hi = bootstrap_ci([0.1, 0.2, 0.3, 0.4])
     assert 0.1 <= lo <= hi <= 0.4
     assert iqm([1.0, 2.0, 3.0, 100.0]) == pytest.approx(2.5) and iqm([1.0, 2.0, 3.0]) == pytest.approx(2.0)

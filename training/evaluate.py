@@ -555,7 +555,18 @@ def summarize(rows: list[dict], model_labels=(), model_group: str = "models") ->
                     key=lambda p: p["max_abs_rpm_error"], default=None)
         stats["worst_rpm_error_scenario"] = worst["scenario"] if worst else None
         aggregate[c] = stats
-    out = {"per_scenario": per_scenario, "aggregate": aggregate}
+    # the like-for-like comparison: only the scenarios every controller ran (a controller with
+    # no stable gain somewhere is otherwise scored on easier scenarios than the others)
+    ran = {c: {r["scenario_name"] for r in rows if r["controller"] == c and _ssi_rank(r) is not None}
+           for c in controllers}
+    common = [s for s in scenarios if all(s in ran[c] for c in controllers)]
+    for c in controllers:
+        mine = [r for r in rows if r["controller"] == c and r["scenario_name"] in common]
+        stats = _group_stats(mine)
+        aggregate[c]["common"] = {"n_scenarios": len(common), "median_ssi": stats["median_ssi"],
+                                  "median_ssi_ci": stats["median_ssi_ci"], "mean_ssi": stats["mean_ssi"],
+                                  "mean_ssi_ci": stats["mean_ssi_ci"], "twist_offs": stats["twist_offs"]}
+    out = {"per_scenario": per_scenario, "aggregate": aggregate, "common_scenarios": common}
     zt = aggregate.get("z-torque")
     out["z_torque_above_0_5"] = zt["scenarios_ssi_above_0_5"] if zt else None
     out["no_stable_gain"] = {c: a["scenarios_no_stable_gain"] for c, a in aggregate.items()
@@ -641,15 +652,17 @@ def per_scenario_markdown(summary: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-AGGREGATE_HEADER = ("controller", "runs", "median SSI [95% CI]", "mean SSI [95% CI]", "stick fraction",
-                    "max abs rpm error", "max abs WOB error kN", "twist-offs", "no stable gain", "ROP m/h")
+AGGREGATE_HEADER = ("controller", "runs", "median SSI [95% CI]", "mean SSI [95% CI]",
+                    "median SSI, common scenarios [95% CI]", "stick fraction", "max abs rpm error",
+                    "max abs WOB error kN", "twist-offs", "no stable gain", "ROP m/h")
 
 
 def aggregate_markdown(summary: dict) -> str:
     lines = ["| " + " | ".join(AGGREGATE_HEADER) + " |", "|" + "---|" * len(AGGREGATE_HEADER)]
     for c, a in summary["aggregate"].items():
+        cm = a["common"]
         cells = [c, str(a["runs"]), _ci(a["median_ssi"], a["median_ssi_ci"]), _ci(a["mean_ssi"], a["mean_ssi_ci"]),
-                 _f(a["stick_fraction"]), _f(a["max_abs_rpm_error"], 2), _f(a["max_abs_wob_error_n"] / 1e3, 2),
+                 f"{_ci(cm['median_ssi'], cm['median_ssi_ci'])} ({cm['n_scenarios']})", _f(a["stick_fraction"]), _f(a["max_abs_rpm_error"], 2), _f(a["max_abs_wob_error_n"] / 1e3, 2),
                  f"{a['twist_offs']}/{a['runs']}", f"{len(a['scenarios_no_stable_gain'])}/{a['n_scenarios']} scen.",
                  _f(a["rop_mean_m_per_h"], 2)]
         lines.append("| " + " | ".join(cells) + " |")
@@ -713,7 +726,9 @@ def summary_markdown(result: dict) -> str:
     head = (f"Benchmark on {cfg.get('env_id')}: {cfg.get('n_scenarios')} scenarios x seeds {cfg.get('seeds')}, "
             f"{_f(cfg.get('duration_s'), 0)} s per run scored over {_f(cfg.get('settle_s'), 0)}-"
             f"{_f(cfg.get('duration_s'), 0)} s (long runs scaled). A twist-off counts as SSI = inf (\"fail\") in "
-            f"medians and intervals; means are over completed runs.\n\n")
+            f"medians and intervals; means are over completed runs; \"common scenarios\": only the "
+            f"{len(result.get('common_scenarios', []))} scenarios every controller ran (no stable gain elsewhere)."
+            f"\n\n")
     return head + aggregate_markdown(result) + "\n" + "\n".join(f"- {line}" for line in result["summary"]) + "\n"
 
 
