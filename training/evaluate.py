@@ -68,7 +68,8 @@ import numpy as np
 
 import agents
 import drill_env  # noqa: F401  (registers the ids)
-from agents import CONTROLLERS, SB3Policy
+from agents import CONTROLLERS, SB3Policy  # noqa: F401  (SB3Policy: part of this module's namespace)
+from agents.residual import load_policy, run_config
 from drill_env.metrics import drilling_metrics
 
 from .suites import HELDOUT, QUICK, SCENARIO_KEYS, SUITES, Scenario, ScenarioError, parse_scenario
@@ -349,6 +350,7 @@ class RunSpec:
     vecnormalize: str | None = None
     operating_point_of: str | None = None
     trace: str = ""
+    pure: bool = False  # a residual model's base controller alone
 
 
 def _classical_mode(cls) -> str:
@@ -405,7 +407,7 @@ def execute(spec: RunSpec, factory=None) -> tuple[dict, dict | None]:
     try:
         base["control_mode"] = env.unwrapped.control_mode
         if spec.kind == "model":
-            controller = SB3Policy(spec.model_path, env=env, vecnormalize_path=spec.vecnormalize)
+            controller = load_policy(spec.model_path, env, vecnormalize_path=spec.vecnormalize, pure=spec.pure)
             reason = None
         else:
             controller, reason = make_controller(spec.name, env, spec.scenario, factory)
@@ -776,10 +778,15 @@ def benchmark(controllers=DEFAULT_CONTROLLERS, models=(), scenarios=None, durati
 
     specs = []
 
-    def add(label, kind, name, scenario, s, env, kwargs=None, path=None, vecnorm=None, op_of=None):
+    def add(label, kind, name, scenario, s, env, kwargs=None, path=None, vecnorm=None, op_of=None, pure=False):
         d, st = scenario.timing(duration_s, settle_s)
         specs.append(RunSpec(label, kind, name, scenario, s, d, st, env, dict(kwargs or {}), path, vecnorm, op_of,
-                             trace=f"r{len(rows_done) + len(specs):04d}"))
+                             trace=f"r{len(rows_done) + len(specs):04d}", pure=pure))
+
+    # a residual model is also run as its base controller alone ("<model>:base"): what the
+    # learned part adds
+    residual_models = [m for m, (p, _) in model_paths.items() if (run_config(p).get("hyperparams") or {}).get(
+        "residual")]
 
     rows_done: list = []
     for scenario in scenarios:
@@ -789,6 +796,8 @@ def benchmark(controllers=DEFAULT_CONTROLLERS, models=(), scenarios=None, durati
             for m, (path, vecnorm) in model_paths.items():
                 mid, mkw = model_envs[m]
                 add(m, "model", m, scenario, s, mid, mkw, path, vecnorm)
+                if m in residual_models:
+                    add(m + ":base", "model", m, scenario, s, mid, mkw, path, vecnorm, pure=True)
     all_traces: dict = {}
     n_total = [len(specs)]
 

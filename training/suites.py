@@ -189,7 +189,19 @@ QUICK = (
 )
 """A small suite for tests and smoke checks (``--suite quick``)."""
 
-SUITES = {"heldout": HELDOUT, "quick": QUICK}
+ROP_TASK = (
+    _s("nominal"),
+    _s("low-rpm", rpm=80.0),
+    _s("high-wob", rpm=100.0, wob_n=120e3),
+    _s("high-friction", friction_coefficient=0.05),
+    _s("long-string", pipe_length_m=1200.0),
+    _s("unseen-friction", friction_coefficient=0.06),
+    _s("unseen-short-string", rpm=90.0, wob_n=90e3, pipe_length_m=700.0, damping_ratio=0.0025),
+)
+"""The seven scenarios of the ROP task's earlier benchmark (``--suite rop7``), for re-scoring
+the ROP-task policy under the fixed protocol (``--env DrillEnv/StickSlip-v0``)."""
+
+SUITES = {"heldout": HELDOUT, "quick": QUICK, "rop7": ROP_TASK}
 
 for _suite in SUITES.values():  # names are the keys of tables and traces
     assert len({s.name for s in _suite}) == len(_suite)

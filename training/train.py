@@ -106,7 +106,7 @@ _OFF_POLICY = ("sac", "td3", "tqc")
 
 #: keys of a hyperparameter entry handled here (all other keys go to the algorithm)
 _SCRIPT_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "env_kwargs", "noise_type", "noise_std", "residual",
-                "residual_scale", "residual_kwargs")
+                "residual_scale", "residual_kwargs", "eval_freq", "eval_episodes")
 #: Zoo keys this script does not implement: rejected rather than silently ignored
 _UNSUPPORTED_KEYS = ("env_wrapper", "frame_stack", "callback", "vec_env_wrapper", "normalize_kwargs")
 _SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")
@@ -468,8 +468,8 @@ def train(
     seed: int = 0,
     hyperparams: Mapping[str, Any] | Sequence[str] | None = None,
     log_folder: str | os.PathLike = "logs",
-    eval_freq: int = 25_000,
-    eval_episodes: int = 5,
+    eval_freq: int | None = None,
+    eval_episodes: int | None = None,
     save_freq: int = 50_000,
     progress_bar: bool = True,
     device: str = "cpu",
@@ -500,11 +500,12 @@ def train(
         Overrides of the YAML entry (strings parsed by :func:`parse_value`).
     log_folder : path
         Root of the outputs: ``{log_folder}/{algo}/{env_id with / -> _}_{n}/``.
-    eval_freq : int
+    eval_freq : int, optional
         EvalCallback period in env steps, all envs together (divided by ``n_envs`` for the
-        callback); <= 0 disables evaluation.
-    eval_episodes : int
-        Episodes per evaluation (deterministic actions).
+        callback); <= 0 disables evaluation.  Default: the entry's ``eval_freq``, else 25000.
+    eval_episodes : int, optional
+        Episodes per evaluation (deterministic actions); default the entry's
+        ``eval_episodes``, else 5.
     save_freq : int
         CheckpointCallback period in env steps (divided by ``n_envs``); <= 0 disables it.
     progress_bar : bool
@@ -548,12 +549,20 @@ def train(
             raise ValueError(f"vec_env 'native' needs an env id with a vector_entry_point; {env_id} has none")
     if isinstance(seed, bool) or not isinstance(seed, int):
         raise ValueError(f"seed must be an integer, got {seed!r}")
-    if eval_freq and eval_freq > 0:
-        _positive_int("eval_episodes", eval_episodes)
-
     entry, entry_key = load_hyperparams(algo, env_id, hyperparams_file)
     overrides = parse_overrides(hyperparams)
     used = {**entry, **overrides}
+    # evaluation budget: the arguments, else the entry's eval_freq / eval_episodes, else 25000 x 5
+    if eval_freq is None:
+        eval_freq = int(used.pop("eval_freq", 25_000))
+    else:
+        used.pop("eval_freq", None)
+    if eval_episodes is None:
+        eval_episodes = int(used.pop("eval_episodes", 5))
+    else:
+        used.pop("eval_episodes", None)
+    if eval_freq and eval_freq > 0:
+        _positive_int("eval_episodes", eval_episodes)
     for key in _UNSUPPORTED_KEYS:
         if key in used:
             raise ValueError(f"hyperparameter {key!r} (RL Zoo) is not supported by training/train.py")
@@ -798,8 +807,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--env-kwargs", nargs="+", default=None, metavar="KEY=VALUE",
                    help="gym.make keyword arguments, e.g. randomize=True observe=surface")
     p.add_argument("--hyperparams-file", default=None, help="YAML file instead of training/hyperparams/{algo}.yml")
-    p.add_argument("--eval-freq", type=int, default=25_000, help="evaluate every F env steps (<= 0: never)")
-    p.add_argument("--eval-episodes", type=int, default=5)
+    p.add_argument("--eval-freq", type=int, default=None,
+                   help="evaluate every F env steps (<= 0: never; default: the YAML entry's eval_freq, else 25000)")
+    p.add_argument("--eval-episodes", type=int, default=None,
+                   help="episodes per evaluation (default: the YAML entry's eval_episodes, else 5)")
     p.add_argument("--save-freq", type=int, default=50_000, help="checkpoint every F env steps (<= 0: never)")
     p.add_argument("-f", "--log-folder", default="logs")
     p.add_argument("--vec-env", choices=("dummy", "subproc", "native"), default="dummy",

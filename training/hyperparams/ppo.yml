@@ -56,6 +56,8 @@ DrillEnv/SetPoint-v0: &set-point-residual
   env_kwargs: "dict(control_mode='torque')"
   residual: z-torque
   residual_scale: "(0.1, 1.0)"
+  eval_freq: 200000        # evaluations of 4 episodes x 3000 steps every 200000 steps
+  eval_episodes: 4
 
 DrillEnv/SetPointSurface-v0:
   <<: *set-point-residual
