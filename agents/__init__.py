@@ -11,6 +11,7 @@ controllers and trained policies with the same code.
 | :class:`StiffPI` | torque | surface speed | PI, kp = 100 zeta, ki = 2 kp (a conventional stiff drive) |
 | :class:`SoftSpeed` | torque | surface speed | PI, ki = omega_0^2 J_td, kp = p zeta, p from the model (Kyllingstad & Nessjoen 2009) |
 | :class:`ZTorque` | torque, speed | surface speed, torque | w_cmd = w_set - HP(T)/Z on a stiff speed loop, Z = p zeta from the model (Dwars 2015) |
+| :class:`ZTorqueNominal` | torque, speed | surface speed, torque | ZTorque with the gains of the nominal string and set points (not retuned per scenario) |
 | :class:`SB3Policy` | the model's | the model's | a saved Stable-Baselines3 model (+ VecNormalize) |
 
 Gains come from the env's own string model (``agents.linear``: the modal torsional model,
@@ -30,11 +31,12 @@ NumPy only at import time: Stable-Baselines3 (and torch) are imported by ``SB3Po
 """
 
 from .base import Controller, nominal_dynamics, resolve_scenario, scenario_simulator, unwrap_env
-from .controllers import FixedSpeed, SoftSpeed, StiffPI, TuningError, ZTorque
+from .controllers import FixedSpeed, SoftSpeed, StiffPI, TuningError, ZTorque, ZTorqueNominal
 from .sb3 import SB3Policy
 
-CONTROLLERS = {"fixed-speed": FixedSpeed, "stiff-pi": StiffPI, "soft-speed": SoftSpeed, "z-torque": ZTorque}
+CONTROLLERS = {"fixed-speed": FixedSpeed, "stiff-pi": StiffPI, "soft-speed": SoftSpeed, "z-torque": ZTorque,
+               "z-torque-nominal": ZTorqueNominal}
 """The classical baselines by name (each built as ``cls(env)``)."""
 
 __all__ = ["CONTROLLERS", "Controller", "FixedSpeed", "SB3Policy", "SoftSpeed", "StiffPI", "TuningError",
-           "ZTorque", "nominal_dynamics", "resolve_scenario", "scenario_simulator", "unwrap_env"]
+           "ZTorque", "ZTorqueNominal", "nominal_dynamics", "resolve_scenario", "scenario_simulator", "unwrap_env"]

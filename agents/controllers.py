@@ -702,3 +702,24 @@ class ZTorque(_SetPoints):
         out.update({"impedance_n_m_s": self.impedance, "highpass_rad_s": self.highpass_rad_s,
                     "lowpass_rad_s": self.lowpass_rad_s, "kp_n_m_s": self.kp, "ki_n_m": self.ki})
         return out
+
+
+class ZTorqueNominal(ZTorque):
+    """:class:`ZTorque` with the gains of the env's nominal string and set points, whatever the
+    scenario: what a rig runs when its Z-Torque was commissioned once and not retuned.
+
+    On a set-point env it holds each episode's set points (read from the observation) with
+    the gains tuned at the env's ``initial_rpm`` / ``initial_wob_n`` on its default string
+    (``scenario`` and the ``rpm`` / ``wob_n`` arguments are ignored there: the benchmark passes
+    them to every controller).  On a ROP-task env it holds ``rpm`` / ``wob_n`` with gains tuned
+    at them on the default string.  Where the per-scenario tuning of :class:`ZTorque` finds no
+    stable gain, this is the Z-Torque that still runs (it is the base of the shipped residual
+    policy, see :mod:`agents.residual`)."""
+
+    def __init__(self, env, rpm: float | None = None, wob_n: float | None = None, *, scenario: dict | None = None,
+                 **kwargs):
+        from .base import is_set_point_env, unwrap_env
+
+        if is_set_point_env(unwrap_env(env)):
+            rpm = wob_n = None
+        super().__init__(env, rpm, wob_n, scenario=None, **kwargs)

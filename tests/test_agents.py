@@ -547,3 +547,25 @@ def test_no_stable_gain_raises_tuning_error(torque_env, monkeypatch):
     monkeypatch.setattr(SoftSpeed, "P_GRID", (0.5, 1.0))
     with pytest.raises(TuningError, match=r"rpm = 110.*pipe_length_m: 1000"):
         SoftSpeed(torque_env)
+
+
+def test_z_torque_nominal_keeps_the_nominal_gains_and_follows_the_set_points():
+    """ZTorqueNominal: the gains of the default string at the env's initial set points, for any
+    scenario; on a set-point env it holds the episode's targets (read from the observation)."""
+    from agents import CONTROLLERS, ZTorque, ZTorqueNominal
+
+    assert CONTROLLERS["z-torque-nominal"] is ZTorqueNominal
+    env = gym.make("DrillEnv/SetPoint-v0", control_mode="torque", initial_state="steady", episode_s=1.0)
+    nominal = ZTorque(env, scenario=None)
+    other = ZTorqueNominal(env, rpm=60.0, wob_n=130e3, scenario={"pipe_length_m": 2500.0})
+    retuned = ZTorque(env, rpm=110.0, wob_n=100e3, scenario={"pipe_length_m": 2500.0})
+    assert (other.impedance, other.kp) == (nominal.impedance, nominal.kp)
+    assert (retuned.impedance, retuned.kp) != (nominal.impedance, nominal.kp)
+    obs, _ = env.reset(seed=0, options={"rpm": 60.0, "wob_n": 130e3})
+    start = True
+    for _ in range(5):
+        action, _ = other.predict(obs, episode_start=np.array([start]))
+        start = False
+        obs, _, _, _, info = env.step(action)
+    assert info["target_speed_rad_s"] == pytest.approx(60.0 * 2 * np.pi / 60, rel=1e-12)
+    assert info["wob_set_point_n"] == pytest.approx(130e3, rel=1e-9)  # WOB held at the target

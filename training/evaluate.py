@@ -76,7 +76,7 @@ from .suites import HELDOUT, QUICK, SCENARIO_KEYS, SUITES, Scenario, ScenarioErr
 
 RPM = 2.0 * math.pi / 60.0
 DEFAULT_ENV = "DrillEnv/SetPoint-v0"
-DEFAULT_CONTROLLERS = ("z-torque", "soft-speed", "stiff-pi", "fixed-speed")
+DEFAULT_CONTROLLERS = ("z-torque", "z-torque-nominal", "soft-speed", "stiff-pi", "fixed-speed")
 CLASSICAL_DT_S = 0.02
 """Control period of the classical controllers (the torque-mode ones need a fast loop)."""
 TRACE_KEYS = ("time_s", "bit_speed_rad_s", "surface_speed_rad_s", "surface_torque_n_m", "tob_n_m", "wob_n",
