@@ -336,7 +336,7 @@ def test_sb3_policy_round_trip(tmp_path):
 
 
 def test_controller_registry():
-    assert set(CONTROLLERS) == {"fixed-speed", "stiff-pi", "soft-speed", "z-torque"}
+    assert set(CONTROLLERS) == {"fixed-speed", "stiff-pi", "soft-speed", "z-torque", "z-torque-nominal"}
 
 
 @pytest.mark.parametrize("name, env_id", [("fixed-speed", "DrillEnv/StickSlip-v0"),

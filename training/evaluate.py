@@ -741,7 +741,7 @@ def _log_stderr(*args):
 def benchmark(controllers=DEFAULT_CONTROLLERS, models=(), scenarios=None, duration_s: float = 60.0,
               out_dir: str | None = "benchmark", seed: int = 0, log=_log_stderr, settle_s: float = 20.0,
               seeds: int = 3, env_id: str = DEFAULT_ENV, model_group: str = "models", jobs: int = 1,
-              operating_point: bool = True, factories: dict | None = None) -> dict:
+              operating_point: bool = True, factories: dict | None = None, residual_base: bool = True) -> dict:
     """Run every controller and model on every scenario and seed; write the reports to
     ``out_dir`` (None: write nothing; the traces go to ``out_dir/traces.npz`` only); return
     ``{"rows", "per_scenario", "aggregate", "summary", "config", ...}`` (what ``--json`` prints).
@@ -785,8 +785,8 @@ def benchmark(controllers=DEFAULT_CONTROLLERS, models=(), scenarios=None, durati
 
     # a residual model is also run as its base controller alone ("<model>:base"): what the
     # learned part adds
-    residual_models = [m for m, (p, _) in model_paths.items() if (run_config(p).get("hyperparams") or {}).get(
-        "residual")]
+    residual_models = [m for m, (p, _) in model_paths.items() if residual_base and (
+        run_config(p).get("hyperparams") or {}).get("residual")]
 
     rows_done: list = []
     for scenario in scenarios:
@@ -889,6 +889,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout (logs on stderr)")
     p.add_argument("--out", default="benchmark")
     p.add_argument("--jobs", type=int, default=1, help="worker processes")
+    p.add_argument("--no-residual-base", action="store_true",
+                   help="do not also run a residual model's base controller alone (<model>:base)")
     p.add_argument("--no-operating-point", action="store_true",
                    help="no fixed-speed/z-torque runs at a ROP-task policy's operating point")
     return p
@@ -927,7 +929,8 @@ def main(argv=None) -> int:
             result = benchmark(args.controllers, models, scenarios, duration_s=args.duration_s, out_dir=args.out,
                                seed=args.seed, settle_s=args.settle_s, seeds=args.seeds, env_id=args.env,
                                model_group=args.model_group, jobs=args.jobs,
-                               operating_point=not args.no_operating_point)
+                               operating_point=not args.no_operating_point,
+                               residual_base=not args.no_residual_base)
     except CoverageError as exc:
         parser.exit(1, f"evaluate: error: {exc}\n")
     except (ValueError, OSError) as exc:
