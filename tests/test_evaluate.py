@@ -275,3 +275,28 @@ def test_rop_model_and_its_operating_point(tmp_path):
     assert op["scenario"]["wob_n"] == pytest.approx(policy["mean_wob_n"])
     assert op["operating_point_of"] == "model:ppo_StickSlip-v0/best_model"
     assert ("z-torque@policy-op", "steady") in rows
+
+
+def test_no_silent_defaults_for_models_and_windows(tmp_path):
+    """A model without its run's config.yml, or trained with VecNormalize whose statistics are
+    missing, is refused (its env and normalisation are not guessed); the scoring window of a
+    trace is its own recorded settle time unless given, and a trace without one is refused."""
+    from training.evaluate import CoverageError, _model_entries, _model_env
+
+    (tmp_path / "model.zip").write_bytes(b"")
+    with pytest.raises(ValueError, match="config.yml"):
+        _model_env(str(tmp_path / "model.zip"))
+    (tmp_path / "config.yml").write_text("env_id: DrillEnv/SetPoint-v0\nhyperparams: {normalize: true}\n")
+    with pytest.raises(ValueError, match="VecNormalize"):
+        _model_entries([str(tmp_path / "model.zip")])
+    t = np.arange(1, 301) * 0.02
+    traces = {"time_s": t, "bit_speed_rad_s": 10 + np.sin(t), "surface_speed_rad_s": np.full_like(t, 10.0),
+              "wob_n": np.full_like(t, 1e5), "rop_m_per_h": np.ones_like(t), "tob_n_m": np.ones_like(t),
+              "surface_torque_n_m": np.ones_like(t), "terminated": False, "truncated": True, "twist_off": False,
+              "covered_s": 6.0, "duration_s": 6.0, "bit_diameter_m": 0.31}
+    with pytest.raises(CoverageError, match="settle_s"):
+        metrics_from_traces(dict(traces), run="r")
+    m = metrics_from_traces(dict(traces, settle_s=4.0), run="r")
+    w = (t >= 4.0 - 1e-9) & (t <= 6.0 + 1e-9)
+    b = traces["bit_speed_rad_s"][w]
+    assert m["stick_slip_severity"] == pytest.approx((b.max() - b.min()) / (2 * b.mean()), rel=1e-12)

@@ -180,13 +180,18 @@ def scoring_window(traces: dict, settle_s: float, duration_s: float, run: str = 
     return mask
 
 
-def metrics_from_traces(traces: dict, bit_diameter_m: float | None = None, settle_s: float = 20.0,
+def metrics_from_traces(traces: dict, bit_diameter_m: float | None = None, settle_s: float | None = None,
                         duration_s: float | None = None, run: str = "run") -> dict:
     """The benchmark statistics of one run over ``settle_s <= t <= duration_s``
-    (``duration_s`` defaults to the run's recorded ``duration_s``; there is no fallback).
+    (``duration_s`` and ``settle_s`` default to the run's recorded ``duration_s`` and
+    ``settle_s``; a trace without them needs them given: there is no default window).
 
     A terminated run is failed: ``stick_slip_severity`` NaN, the other statistics over the
     part of the window it covered (NaN when none), ``status`` "twist-off" or "terminated"."""
+    if settle_s is None:
+        if "settle_s" not in traces:
+            raise CoverageError(f"{run}: no settle_s given and none recorded in the traces")
+        settle_s = float(np.asarray(traces["settle_s"]).reshape(-1)[0])
     if duration_s is None:
         if "duration_s" not in traces:
             raise ValueError(f"{run}: duration_s is needed (the traces do not record it)")
@@ -287,12 +292,17 @@ def _model_entries(models) -> dict:
         while name in entries:  # two zips of the same name in folders of the same name
             name = f"{name}#{k}"
             k += 1
+        normalized = bool((run_config(path).get("hyperparams") or {}).get("normalize"))
+        if normalized and not os.path.exists(vecnorm):
+            raise ValueError(f"{path}: trained with VecNormalize (config.yml) but {vecnorm} is missing; "
+                             "refusing to run it on unnormalised observations")
         entries[name] = (path, vecnorm if os.path.exists(vecnorm) else None)
     return entries
 
 
 def _model_env(path: str) -> tuple[str, dict]:
-    """Env id and kwargs a model was trained on, from the run's config.yml (default v0)."""
+    """Env id and kwargs a model was trained on, from the run's config.yml; a model without
+    one is an error (its env is not guessed)."""
     config = os.path.join(os.path.dirname(os.path.abspath(path)), "config.yml")
     if os.path.exists(config):
         import yaml
@@ -300,8 +310,11 @@ def _model_env(path: str) -> tuple[str, dict]:
         with open(config) as fh:
             data = yaml.safe_load(fh) or {}
         kwargs = (data.get("hyperparams") or {}).get("env_kwargs") or data.get("env_kwargs") or {}
-        return data.get("env_id", "DrillEnv/StickSlip-v0"), dict(kwargs) if isinstance(kwargs, dict) else {}
-    return "DrillEnv/StickSlip-v0", {}
+        if "env_id" not in data:
+            raise ValueError(f"{config} names no env_id: cannot tell which env {path} was trained on")
+        return data["env_id"], dict(kwargs) if isinstance(kwargs, dict) else {}
+    raise ValueError(f"no config.yml beside {path}: cannot tell which env it was trained on (train it with "
+                     "python -m training.train, or put a config.yml with env_id and env_kwargs beside it)")
 
 
 def latest_run_model(prefix: str) -> str:
@@ -656,7 +669,7 @@ def per_scenario_markdown(summary: dict) -> str:
 
 AGGREGATE_HEADER = ("controller", "runs", "median SSI [95% CI]", "mean SSI [95% CI]",
                     "median SSI, common scenarios [95% CI]", "stick fraction", "max abs rpm error",
-                    "max abs WOB error kN", "twist-offs", "no stable gain", "ROP m/h")
+                    "max abs WOB error kN", "twist-offs", "no stable gain", "skipped runs", "ROP m/h")
 
 
 def aggregate_markdown(summary: dict) -> str:
@@ -666,7 +679,7 @@ def aggregate_markdown(summary: dict) -> str:
         cells = [c, str(a["runs"]), _ci(a["median_ssi"], a["median_ssi_ci"]), _ci(a["mean_ssi"], a["mean_ssi_ci"]),
                  f"{_ci(cm['median_ssi'], cm['median_ssi_ci'])} ({cm['n_scenarios']})", _f(a["stick_fraction"]), _f(a["max_abs_rpm_error"], 2), _f(a["max_abs_wob_error_n"] / 1e3, 2),
                  f"{a['twist_offs']}/{a['runs']}", f"{len(a['scenarios_no_stable_gain'])}/{a['n_scenarios']} scen.",
-                 _f(a["rop_mean_m_per_h"], 2)]
+                 f"{a.get('skipped', 0)}/{a['runs']}", _f(a["rop_mean_m_per_h"], 2)]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
