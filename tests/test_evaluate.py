@@ -292,7 +292,7 @@ def test_no_silent_defaults_for_models_and_windows(tmp_path):
     t = np.arange(1, 301) * 0.02
     traces = {"time_s": t, "bit_speed_rad_s": 10 + np.sin(t), "surface_speed_rad_s": np.full_like(t, 10.0),
               "wob_n": np.full_like(t, 1e5), "rop_m_per_h": np.ones_like(t), "tob_n_m": np.ones_like(t),
-              "surface_torque_n_m": np.ones_like(t), "terminated": False, "truncated": True, "twist_off": False,
+              "surface_torque_n_m": np.ones_like(t), "motor_torque_n_m": np.ones_like(t), "terminated": False, "truncated": True, "twist_off": False,
               "covered_s": 6.0, "duration_s": 6.0, "bit_diameter_m": 0.31}
     with pytest.raises(CoverageError, match="settle_s"):
         metrics_from_traces(dict(traces), run="r")
