@@ -173,15 +173,39 @@ class StickSlipEnv(ParamsView, gym.Env):
 
     ## Episode End
     Terminated when the surface torque exceeds ``twist_off_torque_n_m`` or the state
-    stops being finite (a diverged string); truncated by the time limit of the registration
-    (``max_episode_steps``: 60 s of drilling at the default ``control_dt_s``).
+    stops being finite (a diverged string); truncated by the env itself after ``episode_s``
+    (60 s) of drilling, i.e. ``max_episode_steps = ceil(episode_s / control_dt_s)`` steps
+    whatever the control period (no step count is registered; ``gym.make(...,
+    max_episode_steps=N)`` adds a TimeLimit on top).
+
+    ## The set-point task (``task="set-point"``: ``DrillEnv/SetPoint-v0``, ``SetPointSurface-v0``)
+    Each episode has the driller's set points (``rpm``, ``wob_n``; drawn from
+    ``set_point_rpm_range`` / ``set_point_wob_range_n`` when ``draw_set_points``, the
+    default of this task), appended as the last two observations (over the nominal speed and
+    WOB).  Actions: speed command = set point + a0 * ``speed_offset_rpm`` (>= 0; speed
+    mode) or the motor torque on ``torque_range_n_m`` (torque mode), WOB = set point
+    (1 + ``wob_trim`` a1).  Default control period 0.02 s.  Reward per step:
+
+    r = - w_stick_slip * mean |w_bit - mean_window(w_bit)| / w_set
+        - w_tracking * max(0, |mean_window(w_surface) - w_set| - speed_tolerance_rpm) / w_set
+        - w_wob * |WOB_cmd - WOB_set| / (wob_trim WOB_set)
+        - w_torque * max(0, max surface torque - torque_soft_limit_n_m) / 10 kN m
+        - w_action * |a_t - a_{t-1}|^2 / 4
+        - w_twist_off * (steps left in the episode + 1), once, at a twist-off or divergence
+
+    (weights ``reward_tracking`` 1, ``reward_wob`` 0.1, ``reward_twist_off`` 2; the info keys
+    ``reward_tracking``, ``reward_wob``, ``reward_twist_off``, ``target_speed_rad_s``,
+    ``target_wob_n``, ``window_surface_speed_rad_s``); ``reward_rop`` must be 0.  With
+    ``randomize=True`` (the ids' default) friction in [0.03, 0.06], drill pipe on {600, ...,
+    2500} m and damping on {0.25, ..., 1.5} % are drawn too.  The stick-slip warm-up lasts
+    ``warmup_s`` plus ``warmup_jitter_s`` (10 s) times k / 31, k drawn from the seed.
 
     ## Arguments
     | argument | default | meaning |
     |---|---|---|
     | control_mode | "speed" | "speed": speed set point; "torque": motor torque command |
     | observe | "full" | "full" or "surface" |
-    | control_dt_s | 0.1 | time per action (s) |
+    | control_dt_s | 0.1 (ROP) / 0.02 (set point) | time per action (s) |
     | sim_dt_s | 0.02 | integrator step (s); control_dt_s must be a multiple |
     | n_modes | 4 | modes kept of each kind (torsional, axial, lateral) |
     | coupling | True | torsional-lateral and axial-bending coupling |
@@ -190,7 +214,7 @@ class StickSlipEnv(ParamsView, gym.Env):
     | wob_range_n | (50e3, 150e3) | WOB set-point range (N) |
     | torque_range_n_m | (0, 35e3) | motor torque command range (N m); a stiff speed loop needs
       more than 20 kN m in developed stick-slip |
-    | reward_stick_slip, reward_rop, reward_torque, reward_action | 1, 0.5, 0.1, 0.05 | weights |
+    | reward_stick_slip, reward_rop, reward_torque, reward_action | 1, 0.5 (ROP) / 0, 0.1, 0.05 | weights |
     | torque_soft_limit_n_m | 15e3 | surface torque above which the torque penalty starts |
     | twist_off_torque_n_m | 40e3 | surface torque that ends the episode |
     | history_s | 5.0 | window of the summary statistics (s) |
@@ -201,6 +225,13 @@ class StickSlipEnv(ParamsView, gym.Env):
     | sensor_noise | 0.0 | relative std of surface-signal noise (observe="surface") |
     | telemetry_period_s, telemetry_delay_s | None, None | downhole bit-speed channel |
     | config | khulief2007() | the drill string (DrillStringConfig) |
+    | task | "rop" | "rop" (reward pays for ROP) or "set-point" (see above) |
+    | episode_s | 60.0 | episode duration (s); None: no limit |
+    | speed_offset_rpm, wob_trim | 40, 0.15 | set-point task: action ranges around the set points |
+    | draw_set_points | task default | set-point task: draw the set points at reset |
+    | set_point_rpm_range, set_point_wob_range_n | (40, 200), (60e3, 150e3) | their ranges |
+    | reward_tracking, speed_tolerance_rpm, reward_wob, reward_twist_off | 1, 2, 0.1, 2 | set-point reward |
+    | warmup_jitter_s | 0 (ROP) / 10 (set point) | random extra warm-up (s) |
     | render_mode | None | "rgb_array" or "human" |
 
     ```python
@@ -282,6 +313,7 @@ class StickSlipEnv(ParamsView, gym.Env):
         low, high = self.params.observation_bounds()
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self._batch = StickSlipBatch(self.params, 1)
+        self._episode_steps = self.params.max_episode_steps
         self._rngs = [None]
         self._started = False
         self._render_history: deque = deque(maxlen=int(round(30.0 / self.params.control_dt_s)))
@@ -332,7 +364,7 @@ class StickSlipEnv(ParamsView, gym.Env):
                                          last[post.SURF_TORQUE], last[post.TOB], last[post.WOB]))
             if self.render_mode == "human":
                 self.render()
-        limit = self.params.max_episode_steps
+        limit = self._episode_steps
         truncated = limit is not None and int(batch.steps[0]) >= limit  # the episode's duration (as TimeLimit)
         return batch.obs[0].copy(), float(batch.reward[0]), bool(batch.terminated[0]), bool(truncated), info
 
