@@ -216,8 +216,8 @@ class StickSlipBatch:
         fn = post.post_process_parallel if rows.shape[0] >= PARALLEL_MIN_ROWS else post.post_process
         fn(rows, self.rec, first, count, is_reset, self.a_clip, self.prev_action, self.hist, self.hist_pos,
            self.hist_count, self.stats, self.last, self.speed_set, self.wob_set, self.torque_cmd, self.hook0,
-           self.steps, self.pp, self.noise, self.noise_pos, self.target_speed, self.target_wob, self.tel_queue, self.tel_head, self.tel_len,
-           self.tel_value, self.tel_sent, self.obs, self.obs_low, self.obs_high, self.reward, self.terminated,
+           self.steps, self.pp, self.noise, self.noise_pos, self.target_speed, self.target_wob, self.tel_queue,
+           self.tel_head, self.tel_len, self.tel_value, self.tel_sent, self.obs, self.obs_low, self.obs_high, self.reward, self.terminated,
            self.info)
 
     def _refill_noise(self, rows, rngs) -> None:
