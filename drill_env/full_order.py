@@ -46,6 +46,7 @@ class FullOrderSimulator:
         self.evaluations = 0
         self.mass_iterations = 3
         self.constant_force = None  # optional free-DOF force added at every evaluation
+        self.stopped_at_s: float | None = None  # set by run(): where the divergence guard stopped it (s)
 
     def set_constant_force(self, force_free) -> None:
         """Apply a constant generalised force (free-DOF vector, N / N m); None removes it."""
@@ -89,30 +90,89 @@ class FullOrderSimulator:
         model = d.model
         if d.options.coupling:
             rhs -= model.nonlinear_internal_force(e) + model.coupling_velocity_force(e, ed)
-        edd = sla.cho_solve(self._M_factor, rhs)
+        edd = sla.cho_solve(self._M_factor, rhs, check_finite=False)
         if d.options.coupling:
             # (M + Me(e)) e'' = rhs by fixed-point iteration on M e'' = rhs - Me(e) e'':
             # |M^-1 Me| ~ |theta| << 1, so a few sweeps reach round-off
             for _ in range(self.mass_iterations):
-                edd = sla.cho_solve(self._M_factor, rhs - model.coupling_mass_times(e, edd))
+                edd = sla.cho_solve(self._M_factor, rhs - model.coupling_mass_times(e, edd), check_finite=False)
         dz = float(d.integrator_rate(top_speed, speed_set, motor)) if d.top_drive else 0.0
         return np.concatenate([ed, edd, [dz, float(d.wob_rate(applied, wob_set))]])
 
+    def max_lateral_m(self, e) -> float:
+        """Largest lateral node offset sqrt(v^2 + w^2) (m) of one free-DOF displacement e (n,)."""
+        if not self.has_lateral:
+            return 0.0
+        return float(np.sqrt(np.max((self.node_v @ e) ** 2 + (self.node_w @ e) ** 2)))
+
     def run(self, duration_s: float, sample_dt_s: float, speed_set_rad_s: float, wob_set_n: float,
-            torque_cmd_n_m: float = 0.0, control_mode: str = "speed", y0=None, bit_angle_rad: float = 0.0):
-        """Integrate over [0, duration] with constant set points; returns (t (T,), y (T, 2n + 2))."""
+            torque_cmd_n_m: float = 0.0, control_mode: str = "speed", y0=None, bit_angle_rad: float = 0.0,
+            stop_lateral_m: float | None = None):
+        """Integrate over [0, duration] with constant set points; returns (t (T,), y (T, 2n + 2)).
+
+        Parameters
+        ----------
+        duration_s, sample_dt_s : float
+            Length of the run and spacing of the returned samples (s).
+        speed_set_rad_s, wob_set_n, torque_cmd_n_m, control_mode :
+            Constant set points (rad/s, N, N m; ``"speed"`` or ``"torque"``).
+        y0 : array, optional
+            Initial state [e, e', PI integrator, applied WOB] (default: steady drilling).
+        stop_lateral_m : float, optional
+            Divergence guard (m), > 0.  When given, the integration stops (a terminal
+            event) as soon as the largest lateral node offset reaches it or the state is
+            no longer finite, and a failed integration (the step size collapsing as the
+            state blows up) is a stop too, not an exception.  The returned (t, y) then end
+            at the last sample before the stop, and :attr:`stopped_at_s` holds the stop
+            time (s); it is None when the run reached ``duration_s``.
+        """
         d = self.dynamics
+        if stop_lateral_m is not None:
+            stop_lateral_m = float(stop_lateral_m)
+            if not (np.isfinite(stop_lateral_m) and stop_lateral_m > 0.0):
+                raise ValueError(f"stop_lateral_m must be a finite number > 0 (m) or None, got {stop_lateral_m!r}")
+        self.stopped_at_s = None
         y0 = self.initial_state(bit_angle_rad) if y0 is None else np.asarray(y0, dtype=float)
         t_eval = np.arange(0.0, duration_s + 0.5 * sample_dt_s, sample_dt_s)
         t_eval = t_eval[t_eval <= duration_s + 1e-12]
-        sol = solve_ivp(
-            self._rhs, (0.0, float(t_eval[-1])), y0, method="DOP853", t_eval=t_eval,
-            rtol=d.options.rtol, atol=d.options.rtol * 1e-3,
-            args=(bit_angle_rad, speed_set_rad_s, wob_set_n, torque_cmd_n_m, control_mode),
-        )
-        if not sol.success:
-            raise RuntimeError(f"full-order integration failed: {sol.message}")
-        return sol.t, sol.y.T
+        events = None
+        last_step = [0.0]
+        if stop_lateral_m is not None:
+            n = self.n
+
+            def diverged(t, y, *_):
+                # called by solve_ivp after every accepted step (and while locating the root)
+                if not np.all(np.isfinite(y)):
+                    return -stop_lateral_m
+                last_step[0] = max(last_step[0], float(t))
+                return stop_lateral_m - self.max_lateral_m(y[:n])
+
+            diverged.terminal = True
+            diverged.direction = -1.0
+            events = [diverged]
+        # a state that blows up is an expected outcome under the guard: no warnings for it
+        with np.errstate(**({"invalid": "ignore", "over": "ignore"} if events else {})):
+            sol = solve_ivp(
+                self._rhs, (0.0, float(t_eval[-1])), y0, method="DOP853", t_eval=t_eval,
+                rtol=d.options.rtol, atol=d.options.rtol * 1e-3, events=events,
+                args=(bit_angle_rad, speed_set_rad_s, wob_set_n, torque_cmd_n_m, control_mode),
+            )
+        if stop_lateral_m is None:
+            if not sol.success:
+                raise RuntimeError(f"full-order integration failed: {sol.message}")
+            return sol.t, sol.y.T
+        if sol.status == 1:  # the terminal event
+            self.stopped_at_s = float(sol.t_events[0][0])
+        elif not sol.success:  # the step size collapsed: the state blew up
+            self.stopped_at_s = last_step[0]
+        t, y = sol.t, sol.y.T
+        if t.size == 0:  # stopped before the first sample (cannot happen: t_eval starts at 0)
+            t, y = np.array([0.0]), y0[None, :]
+        finite = np.all(np.isfinite(y), axis=1)
+        if not finite.all():
+            keep = np.argmax(~finite)
+            t, y = t[:keep], y[:keep]
+        return t, y
 
     def signals(self, t, y, bit_angle_rad: float, speed_set_rad_s: float, torque_cmd_n_m: float = 0.0,
                 control_mode: str = "speed") -> dict:
