@@ -4,6 +4,7 @@ The physics (configuration, shaft element, assembly, gravity field, modal analys
 in plain modules that import no Gymnasium; the environments are a thin layer on top.
 """
 
+from . import _numba_cache  # noqa: F401  (first: a writable Numba cache folder before any kernel module loads)
 from .config import (
     STEEL,
     BitRockConfig,

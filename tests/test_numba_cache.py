@@ -1,0 +1,206 @@
+"""drill_env on a read-only install: where Numba's cache goes (drill_env._numba_cache)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import stat
+import subprocess
+import sys
+import tempfile
+import textwrap
+import warnings
+from pathlib import Path
+
+import pytest
+
+from drill_env import _numba_cache as nc
+
+PACKAGE = Path(nc.__file__).resolve().parent
+
+
+def _read_only(path: Path) -> None:
+    for root, dirs, files in os.walk(path):
+        for name in files:
+            os.chmod(os.path.join(root, name), 0o444)
+        os.chmod(root, 0o555)
+
+
+def _writable_again(path: Path) -> None:
+    for root, dirs, files in os.walk(path):
+        os.chmod(root, 0o755)
+
+
+# ------------------------------------------------------------- the choice, unit tests
+def test_user_setting_is_left_alone(tmp_path):
+    choice = nc.choose_cache_dir(tmp_path, environ={"NUMBA_CACHE_DIR": "/somewhere"}, tmp_root=str(tmp_path))
+    assert choice == nc.CacheChoice("user-set", "/somewhere")
+
+
+def test_writable_package_uses_numba_default(tmp_path):
+    pkg = tmp_path / "pkg"
+    (pkg / "envs").mkdir(parents=True)
+    choice = nc.choose_cache_dir(pkg, environ={"HOME": str(tmp_path / "home")}, tmp_root=str(tmp_path))
+    assert choice.source == "in-tree"
+    assert (pkg / "__pycache__").is_dir() and (pkg / "envs" / "__pycache__").is_dir()
+
+
+def _unwritable(monkeypatch, *paths):
+    """Make the writability test fail under the given folders (root writes everywhere)."""
+    real = nc._writable_dir
+    blocked = [str(p) for p in paths]
+
+    def fake(path, create=True, mode=0o777):
+        if any(str(path).startswith(b) for b in blocked):
+            return False
+        return real(path, create, mode)
+
+    monkeypatch.setattr(nc, "_writable_dir", fake)
+
+
+def test_read_only_package_falls_back_to_numba_user_folder(tmp_path, monkeypatch):
+    pkg = tmp_path / "pkg"
+    pkg.mkdir()
+    _unwritable(monkeypatch, pkg)
+    env = {"HOME": str(tmp_path / "home"), "XDG_CACHE_HOME": str(tmp_path / "xdg")}
+    choice = nc.choose_cache_dir(pkg, environ=env, tmp_root=str(tmp_path))
+    assert choice == nc.CacheChoice("numba-user", str(tmp_path / "xdg" / "numba"))
+
+
+def test_read_only_package_and_home_fall_back_to_a_private_temp_folder(tmp_path, monkeypatch):
+    pkg, home = tmp_path / "pkg", tmp_path / "home"
+    pkg.mkdir()
+    _unwritable(monkeypatch, pkg, home)
+    choice = nc.choose_cache_dir(pkg, environ={"HOME": str(home)}, tmp_root=str(tmp_path / "tmp"))
+    assert choice.source == "temp"
+    folder = Path(choice.path)
+    assert folder.parent == tmp_path / "tmp" and folder.name.startswith("drill_env-numba-")
+    assert stat.S_IMODE(folder.stat().st_mode) & 0o077 == 0  # private: Numba's cache files are pickles
+
+
+def test_a_world_writable_temp_folder_is_refused(tmp_path, monkeypatch):
+    pkg, home = tmp_path / "pkg", tmp_path / "home"
+    pkg.mkdir()
+    _unwritable(monkeypatch, pkg, home)
+    planted = nc.temp_cache_dir(str(tmp_path))
+    planted.mkdir()
+    os.chmod(planted, 0o777)  # someone else could have planted cache files here
+    choice = nc.choose_cache_dir(pkg, environ={"HOME": str(home)}, tmp_root=str(tmp_path))
+    assert choice == nc.CacheChoice("none", None)
+
+
+def test_numba_user_folder_follows_xdg(tmp_path):
+    if not sys.platform.startswith("linux"):
+        pytest.skip("XDG layout is Linux's")
+    assert nc.numba_user_cache_dir({"HOME": "/h", "XDG_CACHE_HOME": "/x"}) == Path("/x/numba")
+    assert nc.numba_user_cache_dir({"HOME": "/h"}) == Path("/h/.cache/numba")
+    # the same folder as Numba's own locator
+    from numba.misc.appdirs import AppDirs
+
+    env = {"HOME": os.environ.get("HOME", ""), **({"XDG_CACHE_HOME": os.environ["XDG_CACHE_HOME"]}
+                                                  if "XDG_CACHE_HOME" in os.environ else {})}
+    assert nc.numba_user_cache_dir(env) == Path(AppDirs(appname="numba", appauthor=False).user_cache_dir)
+
+
+def test_disable_caching_compiles_our_functions_without_a_cache(tmp_path, monkeypatch):
+    """The last resort: cache=True becomes a no-op for the named modules only."""
+    src = tmp_path / "nc_probe_mod.py"
+    src.write_text(textwrap.dedent("""
+        from numba import njit, vectorize
+
+        @njit(cache=True)
+        def twice(x):
+            return 2 * x
+
+        @vectorize(["float64(float64)"], cache=True)
+        def thrice(x):
+            return 3 * x
+    """))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    from numba.core.caching import NullCache
+
+    nc.disable_caching("nc_probe_mod")
+    try:
+        import nc_probe_mod
+
+        assert nc_probe_mod.twice(21) == 42 and nc_probe_mod.thrice(2.0) == 6.0
+        assert isinstance(nc_probe_mod.twice._cache, NullCache)
+        cached = [p.name for p in tmp_path.rglob("*") if p.suffix in (".nbi", ".nbc")]
+        assert cached == []
+    finally:
+        nc.restore_caching()
+        sys.modules.pop("nc_probe_mod", None)
+
+
+# ---------------------------------------------------- a real read-only install (subprocess)
+def _read_only_runner():
+    """argv prefix that runs a command unable to write to read-only folders: as root,
+    without the capabilities that override file permissions."""
+    if not hasattr(os, "geteuid") or os.geteuid() != 0:
+        return []
+    setpriv = shutil.which("setpriv")
+    if setpriv is None:
+        pytest.skip("running as root without setpriv: cannot make a folder read-only")
+    caps = "-dac_override,-dac_read_search"
+    return [setpriv, f"--bounding-set={caps}", f"--inh-caps={caps}", "--"]
+
+
+@pytest.fixture
+def read_only_install():
+    """A copy of the package (no caches) in a read-only folder, a read-only HOME and cache
+    home, and a private writable TMPDIR; yields (env, tmp_dir)."""
+    base = Path(tempfile.mkdtemp(prefix="drill_env_ro_"))
+    try:
+        site = base / "site"
+        shutil.copytree(PACKAGE, site / "drill_env", ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        home = base / "home"
+        (home / ".cache").mkdir(parents=True)
+        tmp = base / "tmp"
+        tmp.mkdir()
+        _read_only(site)
+        _read_only(home)
+        env = dict(os.environ, PYTHONPATH=str(site), HOME=str(home), XDG_CACHE_HOME=str(home / ".cache"),
+                   TMPDIR=str(tmp), PYTHONDONTWRITEBYTECODE="1")
+        env.pop("NUMBA_CACHE_DIR", None)
+        yield env, tmp, site
+    finally:
+        _writable_again(base)
+        shutil.rmtree(base, ignore_errors=True)
+
+
+def _run(code, env):
+    """Run ``code`` in a fresh interpreter from the read-only folder (not the checkout:
+    ``-c`` puts the working folder first on sys.path)."""
+    cmd = _read_only_runner() + [sys.executable, "-W", "always", "-c", code]
+    return subprocess.run(cmd, env=env, cwd=env["HOME"], capture_output=True, text=True, timeout=600)
+
+
+def test_read_only_install_caches_in_a_private_temp_folder(read_only_install):
+    env, tmp, site = read_only_install
+    code = textwrap.dedent("""
+        import drill_env, drill_env.metrics as m
+        assert drill_env.__file__.startswith(%r), drill_env.__file__
+        print(m.teale_mse(1.0, 2.0, 1.0, 1.0), drill_env._numba_cache._configured.source)
+    """ % str(site))
+    done = _run(code, env)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["3.0", "temp"]  # WOB / A + TOB w / (A ROP)
+    warned = [line for line in done.stderr.splitlines() if "NumbaCacheWarning" in line]
+    assert len(warned) == 1 and str(tmp) in warned[0]
+    folder = nc.temp_cache_dir(str(tmp))
+    assert any(folder.rglob("*.nbi"))  # the kernel was cached there
+    assert not any((site / "drill_env").rglob("*.nbi"))
+
+
+@pytest.mark.slow
+def test_read_only_install_gym_make(read_only_install):
+    """The issue's case: gym.make on a read-only install with a read-only home (a cold
+    compile: about a minute on two busy cores)."""
+    env, tmp, site = read_only_install
+    code = ("import gymnasium as gym, drill_env\n"
+            "env = gym.make('DrillEnv/StickSlip-v0'); env.reset(seed=0); env.step(env.action_space.sample())\n"
+            "print('ok')")
+    done = _run(code, env)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().endswith("ok")
+    assert sum("NumbaCacheWarning" in line for line in done.stderr.splitlines()) == 1
