@@ -1,7 +1,11 @@
-# PPO hyperparameters, keyed by env id (RL Baselines3 Zoo format).
+# PPO hyperparameters, keyed by env id: an RL Baselines3 Zoo file, read as it is by
+#   python -m rl_zoo3.train --algo ppo --env ID --gym-packages drill_env --conf-file training/hyperparams/ppo.yml
+# and by python -m training.train (which reads the strings without eval).
 # Numbers are written so that PyYAML reads numbers (3.0e-4, not 3e-4).
 # `default` is used for ids not listed; an entry is used whole (no inheritance), the
-# YAML merge key `<<:` copies one entry into another.
+# YAML merge key `<<:` copies one entry into another.  Evaluation budgets of
+# training.train are in project.yml (RL Zoo takes them from --eval-freq/--eval-episodes).
+# callback: the env's metrics (stick-slip severity, ROP, reward terms) under env/ in the logs.
 default: &default
   n_timesteps: !!float 6.0e5
   policy: MlpPolicy
@@ -18,6 +22,7 @@ default: &default
   max_grad_norm: 0.5
   # std 0.6 at the start (exp(-0.5)): actions in [-1, 1], less clipping than SB3's 1.0
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)"
+  callback: training.callbacks.EnvInfoLogger
 
 # Default budget, measured on a 2-core CPU (torch on 1 thread, DummyVecEnv, progress bar,
 # evaluation every 25000 steps x 5 episodes): `python -m training.train --algo ppo --env
@@ -30,13 +35,15 @@ default: &default
 # benchmark (SSI 1.1-1.4 on 6 of 7); with it, 602112 steps in 271 s, SSI 0.05-0.10 on all 7.
 DrillEnv/StickSlip-v0:
   <<: *default
-  env_kwargs: "dict(randomize=True)"
+  env_kwargs:
+    randomize: true
 
 # The set-point task (episodes of 60 s at 0.02 s: 3000 steps).  The default policy is a
 # residual over Z-Torque (agents/residual.py): the action is Z-Torque's (torque mode, tuned
 # on the nominal string, set points read from the observation) plus a learned correction of
 # +-0.1 of the motor-torque range (+-3.5 kN m) and the full WOB trim (+-15 %); the policy
-# also sees Z-Torque's action.  gamma 0.995: a horizon of 200 steps = 4 s, about one
+# also sees Z-Torque's action (vec_env_wrapper: agents.residual.residual_vec_env, below
+# VecNormalize).  gamma 0.995: a horizon of 200 steps = 4 s, about one
 # stick-slip period.
 DrillEnv/SetPoint-v0: &set-point-residual
   n_timesteps: !!float 1.2e6
@@ -53,11 +60,13 @@ DrillEnv/SetPoint-v0: &set-point-residual
   learning_rate: 3.0e-4
   max_grad_norm: 0.5
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-1.0)"
-  env_kwargs: "dict(control_mode='torque')"
-  residual: z-torque
-  residual_scale: "(0.1, 1.0)"
-  eval_freq: 200000        # evaluations of 4 episodes x 3000 steps every 200000 steps
-  eval_episodes: 4
+  env_kwargs:
+    control_mode: torque
+  vec_env_wrapper:
+    - agents.residual.residual_vec_env:
+        base: z-torque
+        scale: [0.1, 1.0]
+  callback: training.callbacks.EnvInfoLogger
 
 DrillEnv/SetPointSurface-v0:
   <<: *set-point-residual

@@ -1,4 +1,5 @@
-# TD3 hyperparameters, keyed by env id (RL Baselines3 Zoo format).
+# TD3 hyperparameters, keyed by env id: an RL Baselines3 Zoo file
+# (python -m rl_zoo3.train --conf-file training/hyperparams/td3.yml; see ppo.yml).
 # Numbers are written so that PyYAML reads numbers (1.0e-3, not 1e-3).
 # `default` is used for ids not listed; an entry is used whole (no inheritance), the
 # YAML merge key `<<:` copies one entry into another.
@@ -21,6 +22,7 @@ default: &default
   noise_type: normal
   noise_std: 0.1
   policy_kwargs: "dict(net_arch=[64, 64])"
+  callback: training.callbacks.EnvInfoLogger
 
 # Measured on a 2-core CPU (torch on 1 thread, no evaluation): about 260 steps/s once
 # learning starts, so the 1.0e5-step default takes about 6.5 min.
