@@ -5,7 +5,8 @@ the reduced-order kernel (:mod:`drill_env.kernels`).
 
 * Top-drive motor torque: speed control T = kp (w_set - w) + ki z with z the integral of
   the speed error, or a direct torque command; clipped to +/- the torque limit, and no
-  driving torque past the speed limit.
+  driving torque past the speed limit, in either direction (no positive torque above
+  +max_speed, no negative torque below -max_speed).
 * PI integrator rate: the speed error, frozen while the motor saturates in the error's
   direction (anti-windup).
 * Draw-works: the applied WOB follows its set point through a first-order lag (exact step
@@ -25,13 +26,17 @@ TORQUE_CONTROL = 1.0
 @vectorize(["float64(float64, float64, float64, float64, float64, float64, float64, float64, float64)"], cache=True)
 def motor_torque_law(top_speed_rad_s, integrator_rad, speed_set_rad_s, torque_cmd_n_m, torque_mode,
                      kp_n_m_s, ki_n_m, max_torque_n_m, max_speed_rad_s):
-    """Motor torque (N m) of the top drive; ``torque_mode`` 0: speed control, 1: torque command."""
+    """Motor torque (N m) of the top drive; ``torque_mode`` 0: speed control, 1: torque command.
+    The speed limit holds both ways: no torque that drives the top faster than
+    ``max_speed_rad_s`` forwards or backwards."""
     if torque_mode > 0.5:
         torque = torque_cmd_n_m
     else:
         torque = kp_n_m_s * (speed_set_rad_s - top_speed_rad_s) + ki_n_m * integrator_rad
     torque = min(max(torque, -max_torque_n_m), max_torque_n_m)
     if top_speed_rad_s > max_speed_rad_s and torque > 0.0:
+        torque = 0.0
+    elif top_speed_rad_s < -max_speed_rad_s and torque < 0.0:
         torque = 0.0
     return torque
 

@@ -3,17 +3,31 @@
 All inputs are SI time series sampled on a common grid (1-D arrays); a window is the whole
 array passed in.  Definitions:
 
-* stick-slip severity SSI = (max - min) / (2 * mean) of bit speed (dimensionless); 0 for
-  steady rotation, about 1 when the bit stops and reaches twice its mean speed.
+* stick-slip severity SSI = (max - min) / (2 * max(mean, w_min)) of bit speed
+  (dimensionless); 0 for steady rotation, about 1 when the bit stops and reaches twice its
+  mean speed.  The mean is floored at ``w_min`` = :data:`SSI_MIN_MEAN_SPEED_RAD_S` (0.1 rad/s,
+  the stick threshold): a window whose bit barely turns (or turns backwards on average)
+  has no meaningful relative fluctuation, and dividing by the stick threshold keeps the
+  index finite, continuous in the signal and still large for any real oscillation
+  (a stuck bit that does not move has SSI 0 and stick fraction 1).  Above the floor the
+  definition is the usual one, unchanged.
 * stick fraction: share of samples with |bit speed| below ``stick_threshold_rad_s``.
-* surface-torque fluctuation: (max - min) / (2 * mean) of the surface torque.
+* surface-torque fluctuation: (max - min) / (2 * max(|mean|, T_min)) of the surface torque,
+  T_min = :data:`TORQUE_FLUCTUATION_MIN_MEAN_N_M` (100 N m, 1 % of the 10 kN m nominal
+  torque) for the same reason: finite when the mean torque is about zero.
 * mechanical specific energy MSE = (WOB / A_bit + 2 pi N T / (A_bit ROP)) (Pa, Teale 1965):
-  computed from mean power here as WOB_mean / A + mean(T * omega) / (A * ROP_mean).
+  computed from mean power here as WOB_mean / A + mean(T * omega) / (A * max(ROP_mean,
+  ROP_min)), ROP_min = :data:`MIN_ROP_M_S` (1e-6 m/s = 3.6 mm/h, 0.05 % of the paper's
+  6.6 m/h): finite when the bit does not advance (a stuck bit does no rotary work, so its
+  MSE is the thrust term WOB / A; rotary work without progress gives a large finite value).
+
+Every metric is finite for finite input.
 """
 
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -21,6 +35,16 @@ from numba import njit
 
 STICK_THRESHOLD_RAD_S = 0.1
 """Default bit speed (rad/s, about 1 rpm) under which the bit counts as stuck."""
+SSI_MIN_MEAN_SPEED_RAD_S = STICK_THRESHOLD_RAD_S
+"""Floor (rad/s) of the mean bit speed the stick-slip severity is divided by."""
+TORQUE_FLUCTUATION_MIN_MEAN_N_M = 100.0
+"""Floor (N m) of the mean surface torque its fluctuation is divided by."""
+MIN_ROP_M_S = 1e-6
+"""Floor (m/s) of the ROP the rotary term of the MSE is divided by."""
+
+
+def _real(x) -> bool:
+    return isinstance(x, numbers.Real) and not isinstance(x, bool)
 
 
 def _series(name: str, x) -> np.ndarray:
@@ -30,12 +54,13 @@ def _series(name: str, x) -> np.ndarray:
     return arr
 
 
-def stick_slip_severity(bit_speed_rad_s) -> float:
-    """(max - min) / (2 * mean) of the bit speed; inf if the mean speed is <= 0."""
+def stick_slip_severity(bit_speed_rad_s, min_mean_rad_s: float = SSI_MIN_MEAN_SPEED_RAD_S) -> float:
+    """(max - min) / (2 * max(mean, min_mean_rad_s)) of the bit speed (rad/s): finite (see
+    the module docstring for the floor)."""
     w = _series("bit_speed_rad_s", bit_speed_rad_s)
-    mean = float(w.mean())
-    if mean <= 0.0:
-        return float("inf")
+    if not (_real(min_mean_rad_s) and math.isfinite(min_mean_rad_s) and min_mean_rad_s > 0):
+        raise ValueError(f"min_mean_rad_s must be a finite number > 0, got {min_mean_rad_s!r}")
+    mean = max(float(w.mean()), float(min_mean_rad_s))
     return float((w.max() - w.min()) / (2.0 * mean))
 
 
@@ -47,11 +72,17 @@ def stick_fraction(bit_speed_rad_s, threshold_rad_s: float = STICK_THRESHOLD_RAD
     return float(np.mean(np.abs(w) < threshold_rad_s))
 
 
-def fluctuation(signal) -> float:
-    """(max - min) / (2 * |mean|) of a signal; inf for a zero mean."""
+def fluctuation(signal, min_mean: float = 0.0) -> float:
+    """(max - min) / (2 * max(|mean|, min_mean)) of a signal (``min_mean`` in the signal's
+    unit, >= 0); with ``min_mean`` 0 and a zero mean: 0 for a constant signal, else inf."""
     x = _series("signal", signal)
-    mean = abs(float(x.mean()))
-    return float("inf") if mean == 0.0 else float((x.max() - x.min()) / (2.0 * mean))
+    if not (_real(min_mean) and math.isfinite(min_mean) and min_mean >= 0):
+        raise ValueError(f"min_mean must be a finite number >= 0, got {min_mean!r}")
+    mean = max(abs(float(x.mean())), float(min_mean))
+    spread = float(x.max() - x.min())
+    if mean == 0.0:
+        return 0.0 if spread == 0.0 else float("inf")
+    return spread / (2.0 * mean)
 
 
 def mechanical_specific_energy(wob_n, tob_n_m, bit_speed_rad_s, rop_m_s, bit_diameter_m: float) -> float:
@@ -68,9 +99,9 @@ def mechanical_specific_energy(wob_n, tob_n_m, bit_speed_rad_s, rop_m_s, bit_dia
 
 @njit(cache=True)
 def teale_mse(mean_wob_n, mean_bit_power_w, mean_rop_m_s, bit_area_m2):
-    """Teale's MSE (Pa) from window means: WOB / A + (TOB w) / (A ROP); infinite at zero ROP."""
-    rotary = mean_bit_power_w / (bit_area_m2 * mean_rop_m_s) if mean_rop_m_s > 0 else math.inf
-    return mean_wob_n / bit_area_m2 + rotary
+    """Teale's MSE (Pa) from window means: WOB / A + (TOB w) / (A max(ROP, MIN_ROP_M_S))
+    (finite: see the module docstring)."""
+    return mean_wob_n / bit_area_m2 + mean_bit_power_w / (bit_area_m2 * max(mean_rop_m_s, MIN_ROP_M_S))
 
 
 @dataclass(frozen=True)
@@ -116,7 +147,7 @@ def drilling_metrics(
         bit_speed_min_rad_s=float(w.min()),
         tob_mean_n_m=float(tob.mean()),
         tob_max_n_m=float(tob.max()),
-        surface_torque_fluctuation=fluctuation(surface_torque),
+        surface_torque_fluctuation=fluctuation(surface_torque, TORQUE_FLUCTUATION_MIN_MEAN_N_M),
         rop_mean_m_s=rop_mean,
         rop_mean_m_per_h=rop_mean * 3600.0,
         mse_pa=mechanical_specific_energy(wob_n, tob, w, rop, bit_diameter_m),

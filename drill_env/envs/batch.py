@@ -12,12 +12,21 @@ of one; :class:`~drill_env.envs.StickSlipVectorEnv` a batch of ``num_envs``.
 Rows of one batch may run different string models (randomised pipe length and damping):
 each model gets its own cached simulator, and the state array is as wide as the largest
 basis.  Reset states are cached: the default reset (120 s of warm-up into developed
-stick-slip) is computed once per scenario and then copied.
+stick-slip) is computed once per scenario and then copied.  Memory stays bounded however
+many scenarios are drawn: a batch keeps only the simulators its rows run (the others are
+dropped at the next reset), the reset cache refers to simulators weakly, and the shared
+simulators are an LRU cache of :func:`simulator_for` (64).
+
+A diverged row (a sample not finite or beyond :data:`drill_env.envs.post.DIVERGED_LIMIT`)
+is terminated with ``info["diverged"]``; its observation stays the last finite one of the
+episode (see :class:`~drill_env.envs.StickSlipEnv`).  A batch pickles and deep-copies at
+any size (the Numba typed list of operators is rebuilt on unpickling).
 """
 
 from __future__ import annotations
 
 import math
+import weakref
 from collections import OrderedDict
 from dataclasses import replace
 from functools import lru_cache
@@ -105,6 +114,7 @@ class StickSlipBatch:
         self.hist_count = np.zeros(B, dtype=np.int64)
         self.stats = np.zeros((B, post.N_STATS))
         self.last = np.zeros((B, N_SIGNALS))
+        self.start_signals = np.zeros((B, N_SIGNALS))  # steady drilling at each row's set points
         self.a_clip = np.zeros((B, 2))
         self.prev_action = np.zeros((B, 2))
         self.hook0 = np.ones(B)
@@ -158,6 +168,7 @@ class StickSlipBatch:
         pp[post.P_TRIM] = p.wob_trim
         # steps an episode lasts (for the twist-off penalty): the time limit, else 60 s
         pp[post.P_EPISODE_STEPS] = p.max_episode_steps or int(math.ceil(60.0 / p.control_dt_s))
+        pp[post.P_DIVERGED_SPEED] = post.DIVERGED_SPEED_FACTOR * p.config.top_drive.max_speed_rad_s
         return pp
 
     def _action_constants(self) -> np.ndarray:
@@ -215,7 +226,7 @@ class StickSlipBatch:
     def _post(self, rows, first, count, is_reset):
         fn = post.post_process_parallel if rows.shape[0] >= PARALLEL_MIN_ROWS else post.post_process
         fn(rows, self.rec, first, count, is_reset, self.a_clip, self.prev_action, self.hist, self.hist_pos,
-           self.hist_count, self.stats, self.last, self.speed_set, self.wob_set, self.torque_cmd, self.hook0,
+           self.hist_count, self.stats, self.last, self.start_signals, self.speed_set, self.wob_set, self.torque_cmd, self.hook0,
            self.steps, self.pp, self.noise, self.noise_pos, self.target_speed, self.target_wob, self.tel_queue,
            self.tel_head, self.tel_len, self.tel_value, self.tel_sent, self.obs, self.obs_low, self.obs_high, self.reward, self.terminated,
            self.info)
@@ -260,10 +271,11 @@ class StickSlipBatch:
             self.target_wob[r] = wob0
             self.torque_cmd[r] = sim.dynamics.initial_torque_n_m(0.0, speed0, wob0)
             self.hook0[r] = sim.dynamics.model.gravity.hook_load_n
+            self._write_start_signals(r, speed0, wob0)
             warm = int(round(warmup_s / p.sim_dt_s)) if initial_state == "stick-slip" else 0
             key = (id(sim), scenario["friction_coefficient"], wob0, speed0, warm)
             cached = _reset_states.get(key)
-            if cached is not None and cached[0] is sim:
+            if cached is not None and cached[0]() is sim:
                 _reset_states.move_to_end(key)
                 self._write_state(r, sim, cached[1])
             else:
@@ -300,6 +312,8 @@ class StickSlipBatch:
             by_model.setdefault(k, []).append((key, todo))
         for k, items in by_model.items():
             self._cache_reset_states(self.simulators[k], items)
+        if regroup:
+            self._drop_unused_models()  # after the warm-ups (their indices); the records below use the new ones
         if regroup or not self._groups:
             self._rebuild_groups()
         # the first record of each new episode, then its observation and info
@@ -308,6 +322,44 @@ class StickSlipBatch:
             self._advance(self.simulators[k], sel, 0, 1, self.rec, self.mode_code)
         self._post(rows, 0, 1, True)
         return scenarios
+
+    def _write_start_signals(self, r, speed0, wob0) -> None:
+        """The signals of steady drilling at row r's set points (the episode's first sample
+        when its reset state is not finite): speeds at the speed set point, the torques at
+        the steady torque, the WOB at its set point, the hook load at rest less the WOB,
+        ROP, bit angle and lateral displacement 0."""
+        torque0 = float(self.torque_cmd[r])
+        torque0 = torque0 if math.isfinite(torque0) else 0.0
+        sig = self.start_signals[r]
+        sig[:] = 0.0
+        sig[post.SURF_SPEED] = sig[post.BIT_SPEED] = speed0
+        sig[post.SURF_TORQUE] = sig[post.MOTOR] = sig[post.TOB] = torque0
+        sig[post.WOB] = wob0
+        sig[post.HOOK] = self.hook0[r] - wob0
+
+    def _drop_unused_models(self) -> bool:
+        """Forget the simulators no row runs (so that a batch holds at most one simulator per
+        row however many string models its resets visit); True if indices changed."""
+        used = np.unique(self.sim_index[self.sim_index >= 0])
+        if used.size == len(self.simulators):
+            return False
+        remap = np.full(len(self.simulators), -1, dtype=np.int64)
+        remap[used] = np.arange(used.size)
+        self.simulators = [self.simulators[k] for k in used]
+        self.sim_index = np.where(self.sim_index >= 0, remap[np.maximum(self.sim_index, 0)], -1).astype(np.int64)
+        return True
+
+    # ------------------------------------------------------------------ pickling
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_all_models"] = None  # a Numba typed list (not picklable): rebuilt on unpickling
+        state["_groups"] = []
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        if self.simulators:
+            self._rebuild_groups()
 
     def _warm_up(self, rows_by_model: dict, n_steps: int) -> None:
         """Advance the given rows (per string model) n_steps in speed mode, unrecorded: one
@@ -330,7 +382,7 @@ class StickSlipBatch:
         for key, todo in items:
             r0 = todo[0]
             state = (self.modal[r0, :m2].copy(), self.frame[r0], self.integrator[r0], self.applied_wob[r0])
-            _reset_states[key] = (sim, state)
+            _reset_states[key] = (weakref.ref(sim), state)  # the cache keeps no simulator alive
             if len(_reset_states) > _RESET_CACHE_SIZE:
                 _reset_states.popitem(last=False)
             for r in todo[1:]:
@@ -367,14 +419,18 @@ class StickSlipBatch:
 
     # ------------------------------------------------------------------ outputs
     def info_dict(self, b: int, after_reset: bool) -> dict:
-        """The info of row b as the single env returns it (floats; ``twist_off`` and
-        ``mse_pa`` only after a step, ``mse_pa`` only when the step stayed finite)."""
+        """The info of row b as the single env returns it (finite floats; ``twist_off`` and
+        ``mse_pa`` only after a step, ``mse_pa`` only when the step did not diverge;
+        ``diverged`` a bool, True after a reset whose state diverged and at the step that
+        ends such an episode or any diverging step)."""
         values = self.info[b].tolist()
         info = dict(zip(_HEAD_KEYS, values))
+        diverged = values[post.I_DIVERGED] > 0.5
         if not after_reset:
-            if not math.isnan(values[post.I_MSE]):
+            if not diverged:
                 info["mse_pa"] = values[post.I_MSE]
             info["twist_off"] = values[post.I_TWIST_OFF] > 0.5
+        info["diverged"] = diverged
         info["scenario"] = dict(self._scenario_info[b])
         return info
 

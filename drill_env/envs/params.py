@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -37,25 +38,59 @@ JITTER_LEVELS = 32  # warm-up lengths drawn (warmup_s + warmup_jitter_s * k / 31
 TASKS = ("rop", "set-point")
 
 
+#: bounds that keep a step, a reset and the buffers of an env finite in time and memory
+#: (an integrator step, a control period, a statistics window and a telemetry channel)
+MIN_SIM_DT_S, MAX_SIM_DT_S = 1e-4, 0.1
+MAX_CONTROL_DT_S = 10.0
+MAX_SUBSTEPS = 10_000  # integrator steps per env step (control_dt_s / sim_dt_s)
+MAX_HISTORY_S = 600.0
+MAX_TELEMETRY_S = 600.0  # longest telemetry period and delay (s)
+MAX_SENSOR_NOISE = 1.0
+#: the largest WOB (N) any range, set point or reset option may ask for: 500 kN (50 t), above
+#: the rating of any bit of this size (12 1/4 in bits are rated at about 250-450 kN)
+MAX_WOB_N = 500e3
+
+
+def is_number(value) -> bool:
+    """A real number: int, float or a NumPy integer / floating scalar; not bool, str, complex."""
+    return (isinstance(value, (int, float, np.integer, np.floating))
+            and not isinstance(value, (bool, np.bool_)))
+
+
+def _number(name, value, low=-math.inf, high=math.inf, unit="", low_open=False) -> float:
+    """``value`` as a float, checked to be a finite real number in [low, high] ((low, high]
+    with ``low_open``); ValueError naming ``name`` and the range otherwise."""
+    ok = is_number(value) and math.isfinite(value)
+    if ok:
+        value = float(value)
+        ok = (value > low if low_open else value >= low) and value <= high
+    if not ok:
+        bracket = "(" if low_open else "["
+        raise ValueError(f"{name} must be a finite number in {bracket}{low:g}, {high:g}]{unit}, got {value!r}")
+    return value
+
+
 def _positive(name, value):
-    if isinstance(value, bool) or not (isinstance(value, (int, float, np.floating, np.integer))
-                                       and math.isfinite(value) and value > 0):
+    if not (is_number(value) and math.isfinite(value) and value > 0):
         raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
 
 
 def _non_negative(name, value):
-    if isinstance(value, bool) or not (isinstance(value, (int, float, np.floating, np.integer))
-                                       and math.isfinite(value) and value >= 0):
+    if not (is_number(value) and math.isfinite(value) and value >= 0):
         raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
 
 
-def _pair(name, pair, low_bound):
+def _pair(name, pair, low_bound, high_bound=math.inf, unit=""):
     try:
-        lo, hi = (float(v) for v in pair)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a pair (low, high) of numbers, got {pair!r}") from None
-    if not (math.isfinite(lo) and math.isfinite(hi) and low_bound <= lo < hi):
-        raise ValueError(f"{name} must be (low, high) with {low_bound} <= low < high, got {pair!r}")
+        values = tuple(pair)
+    except TypeError:
+        values = ()
+    if len(values) != 2 or not all(is_number(v) for v in values):
+        raise ValueError(f"{name} must be a pair (low, high) of numbers, got {pair!r}")
+    lo, hi = (float(v) for v in values)
+    if not (math.isfinite(lo) and math.isfinite(hi) and low_bound <= lo < hi <= high_bound):
+        raise ValueError(f"{name} must be (low, high) with {low_bound:g} <= low < high <= {high_bound:g}{unit}, "
+                         f"got {pair!r}")
     return lo, hi
 
 
@@ -106,9 +141,15 @@ class StickSlipParams:
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass normalisation)
-        if self.task not in TASKS:
+        if not isinstance(self.task, str) or self.task not in TASKS:
             raise ValueError(f"task must be one of {TASKS}, got {self.task!r}")
         set_point = self.task == "set-point"
+        base = self.config if self.config is not None else khulief2007()
+        if not isinstance(base, DrillStringConfig):
+            raise ValueError(f"config must be a DrillStringConfig, got {type(base).__name__}")
+        # the drive's limits bound the speed and torque ranges
+        max_rpm = base.top_drive.max_speed_rad_s / RPM
+        max_torque = base.top_drive.max_torque_n_m
         # task-dependent defaults: the set-point task acts at drive rate and pays nothing for ROP
         if self.control_dt_s is None:
             set_("control_dt_s", 0.02 if set_point else 0.1)
@@ -116,10 +157,7 @@ class StickSlipParams:
             set_("reward_rop", 0.0 if set_point else 0.5)
         if self.warmup_jitter_s is None:
             set_("warmup_jitter_s", 10.0 if set_point else 0.0)
-        _non_negative("warmup_jitter_s", self.warmup_jitter_s)
-        set_("warmup_jitter_s", float(self.warmup_jitter_s))
-        if self.warmup_jitter_s > MAX_WARMUP_S:
-            raise ValueError(f"warmup_jitter_s must be in [0, {MAX_WARMUP_S:g}] s, got {self.warmup_jitter_s!r}")
+        set_("warmup_jitter_s", _number("warmup_jitter_s", self.warmup_jitter_s, 0.0, MAX_WARMUP_S, " s"))
         if self.draw_set_points is None:
             set_("draw_set_points", set_point)
         if not isinstance(self.draw_set_points, (bool, np.bool_)):
@@ -127,24 +165,31 @@ class StickSlipParams:
         set_("draw_set_points", bool(self.draw_set_points))
         if self.draw_set_points and not set_point:
             raise ValueError("draw_set_points needs task='set-point' (the ROP task draws rpm and WOB with randomize)")
-        if self.control_mode not in ("speed", "torque"):
+        if not isinstance(self.control_mode, str) or self.control_mode not in ("speed", "torque"):
             raise ValueError(f"control_mode must be 'speed' or 'torque', got {self.control_mode!r}")
-        if self.observe not in ("full", "surface"):
+        if not isinstance(self.observe, str) or self.observe not in ("full", "surface"):
             raise ValueError(f"observe must be 'full' or 'surface', got {self.observe!r}")
-        for name in ("control_dt_s", "sim_dt_s", "history_s", "twist_off_torque_n_m", "torque_soft_limit_n_m"):
+        set_("sim_dt_s", _number("sim_dt_s", self.sim_dt_s, MIN_SIM_DT_S, MAX_SIM_DT_S, " s"))
+        set_("control_dt_s", _number("control_dt_s", self.control_dt_s, 0.0, MAX_CONTROL_DT_S, " s", low_open=True))
+        set_("history_s", _number("history_s", self.history_s, 0.0, MAX_HISTORY_S, " s", low_open=True))
+        for name in ("twist_off_torque_n_m", "torque_soft_limit_n_m"):
             _positive(name, getattr(self, name))
             set_(name, float(getattr(self, name)))
         substeps = self.control_dt_s / self.sim_dt_s
         if abs(substeps - round(substeps)) > 1e-9 or round(substeps) < 1:
             raise ValueError(f"control_dt_s ({self.control_dt_s}) must be a positive multiple of sim_dt_s "
                              f"({self.sim_dt_s})")
-        set_("rpm_range", _pair("rpm_range", self.rpm_range, 0.0))
-        set_("wob_range_n", _pair("wob_range_n", self.wob_range_n, 0.0))
-        set_("torque_range_n_m", _pair("torque_range_n_m", self.torque_range_n_m, -math.inf))
-        if isinstance(self.n_modes, bool) or not isinstance(self.n_modes, (int, np.integer)) or self.n_modes < 1:
+        if round(substeps) > MAX_SUBSTEPS:
+            raise ValueError(f"control_dt_s / sim_dt_s must be in [1, {MAX_SUBSTEPS}] integrator steps per env step, "
+                             f"got {self.control_dt_s} / {self.sim_dt_s} = {round(substeps)}")
+        set_("rpm_range", _pair("rpm_range", self.rpm_range, 0.0, max_rpm, " rpm (the drive's speed limit)"))
+        set_("wob_range_n", _pair("wob_range_n", self.wob_range_n, 0.0, MAX_WOB_N, " N"))
+        set_("torque_range_n_m", _pair("torque_range_n_m", self.torque_range_n_m, -max_torque, max_torque,
+                                       " N m (the drive's torque limit)"))
+        if not is_number(self.n_modes) or not isinstance(self.n_modes, (int, np.integer)) or self.n_modes < 1:
             raise ValueError(f"n_modes must be an integer >= 1, got {self.n_modes!r}")
         set_("n_modes", int(self.n_modes))
-        if not (isinstance(self.damping_ratio, (int, float)) and math.isfinite(self.damping_ratio)
+        if not (is_number(self.damping_ratio) and math.isfinite(self.damping_ratio)
                 and 0.0 <= self.damping_ratio < 1.0):
             raise ValueError(f"damping_ratio must be in [0, 1), got {self.damping_ratio!r}")
         set_("damping_ratio", float(self.damping_ratio))
@@ -152,15 +197,16 @@ class StickSlipParams:
                      "reward_action", "sensor_noise"):
             _non_negative(name, getattr(self, name))
             set_(name, float(getattr(self, name)))
+        if self.sensor_noise > MAX_SENSOR_NOISE:
+            raise ValueError(f"sensor_noise must be in [0, {MAX_SENSOR_NOISE:g}] (relative std), "
+                             f"got {self.sensor_noise!r}")
         for name in ("coupling", "randomize"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
             set_(name, bool(getattr(self, name)))
         if self.episode_s is not None:
-            _positive("episode_s", self.episode_s)
-            if self.episode_s > MAX_EPISODE_S:
-                raise ValueError(f"episode_s must be <= {MAX_EPISODE_S:g} s (or None: no limit), got {self.episode_s!r}")
-            set_("episode_s", float(self.episode_s))
+            set_("episode_s", _number("episode_s", self.episode_s, 0.0, MAX_EPISODE_S, " s (or None: no limit)",
+                                      low_open=True))
             if self.episode_s < self.control_dt_s * (1 - 1e-9):
                 raise ValueError(f"episode_s ({self.episode_s}) must be at least one control period "
                                  f"(control_dt_s = {self.control_dt_s})")
@@ -169,34 +215,58 @@ class StickSlipParams:
         for name in ("reward_tracking", "speed_tolerance_rpm", "reward_wob", "reward_twist_off"):
             _non_negative(name, getattr(self, name))
             set_(name, float(getattr(self, name)))
-        _positive("speed_offset_rpm", self.speed_offset_rpm)
-        set_("speed_offset_rpm", float(self.speed_offset_rpm))
-        if isinstance(self.wob_trim, bool) or not (isinstance(self.wob_trim, (int, float, np.floating, np.integer))
-                                                   and 0.0 < self.wob_trim < 1.0):
+        set_("speed_offset_rpm", _number("speed_offset_rpm", self.speed_offset_rpm, 0.0, max_rpm,
+                                         " rpm (the drive's speed limit)", low_open=True))
+        if not (is_number(self.wob_trim) and 0.0 < self.wob_trim < 1.0):
             raise ValueError(f"wob_trim must be a fraction in (0, 1), got {self.wob_trim!r}")
         set_("wob_trim", float(self.wob_trim))
-        set_("set_point_rpm_range", _pair("set_point_rpm_range", self.set_point_rpm_range, 1.0))
-        set_("set_point_wob_range_n", _pair("set_point_wob_range_n", self.set_point_wob_range_n, 1.0))
+        set_("set_point_rpm_range", _pair("set_point_rpm_range", self.set_point_rpm_range, 1.0, max_rpm,
+                                          " rpm (the drive's speed limit)"))
+        set_("set_point_wob_range_n", _pair("set_point_wob_range_n", self.set_point_wob_range_n, 1.0, MAX_WOB_N,
+                                            " N"))
         if set_point and self.reward_rop != 0.0:
             raise ValueError("task='set-point' pays nothing for ROP: reward_rop must be 0 (or None)")
         if self.sensor_noise > 0 and self.observe != "surface":
             raise ValueError("sensor_noise applies to observe='surface' (the rig's sensors); got observe='full'")
-        if self.initial_state not in ("steady", "stick-slip"):
+        if not isinstance(self.initial_state, str) or self.initial_state not in ("steady", "stick-slip"):
             raise ValueError(f"initial_state must be 'steady' or 'stick-slip', got {self.initial_state!r}")
         if (self.telemetry_period_s is None) != (self.telemetry_delay_s is None):
             raise ValueError("give both telemetry_period_s and telemetry_delay_s, or neither")
         if self.telemetry_period_s is not None:
             if self.observe != "surface":
                 raise ValueError("telemetry_period_s needs observe='surface' (full observation sees the bit directly)")
-            if not (self.telemetry_period_s > 0 and self.telemetry_delay_s >= 0):
-                raise ValueError("telemetry_period_s must be > 0 and telemetry_delay_s >= 0")
-            set_("telemetry_period_s", float(self.telemetry_period_s))
-            set_("telemetry_delay_s", float(self.telemetry_delay_s))
-        base = self.config if self.config is not None else khulief2007()
-        if not isinstance(base, DrillStringConfig):
-            raise ValueError(f"config must be a DrillStringConfig, got {type(base).__name__}")
+            # from one sample per integrator step to one per MAX_TELEMETRY_S; a delay up to as long
+            set_("telemetry_period_s", _number("telemetry_period_s", self.telemetry_period_s, self.sim_dt_s,
+                                               MAX_TELEMETRY_S, " s (sim_dt_s to the maximum)"))
+            set_("telemetry_delay_s", _number("telemetry_delay_s", self.telemetry_delay_s, 0.0, MAX_TELEMETRY_S,
+                                              " s"))
+        # the initial set points (and the reset options rpm, wob_n) within what the actions can command
+        self.check_set_points("initial_rpm", self.initial_rpm, "initial_wob_n", self.initial_wob_n)
         # the environments drive the string with a top drive (speed loop or torque command)
         set_("config", base.with_changes(top_drive=replace(base.top_drive, drive="top-drive")))
+
+    def set_point_bounds(self) -> tuple:
+        """((rpm low, rpm high), (WOB low, WOB high)) a scenario's initial speed set point (rpm)
+        and WOB set point (N) must lie in: ``rpm_range`` and ``wob_range_n`` in the ROP task
+        (what the actions command), (0, drive speed limit] and [0, ``MAX_WOB_N``] in the
+        set-point task (any set point a driller may pick)."""
+        if self.task == "set-point":
+            cfg = self.config if self.config is not None else khulief2007()
+            return (0.0, cfg.top_drive.max_speed_rad_s / RPM), (0.0, MAX_WOB_N)
+        return self.rpm_range, self.wob_range_n
+
+    def check_set_points(self, rpm_name: str, rpm: float | None, wob_name: str, wob_n: float | None) -> None:
+        """ValueError unless ``rpm`` (rpm) and ``wob_n`` (N) lie in :meth:`set_point_bounds`
+        (None: not checked)."""
+        (r0, r1), (w0, w1) = self.set_point_bounds()
+        set_point = self.task == "set-point"
+        if rpm is not None and not ((r0 < rpm if set_point else r0 <= rpm) and rpm <= r1):
+            where = "the drive's speed limit" if set_point else "rpm_range"
+            raise ValueError(f"{rpm_name} must be in {'(' if set_point else '['}{r0:g}, {r1:g}] rpm ({where}), "
+                             f"got {rpm!r}")
+        if wob_n is not None and not w0 <= wob_n <= w1:
+            where = "MAX_WOB_N" if set_point else "wob_range_n"
+            raise ValueError(f"{wob_name} must be in [{w0:g}, {w1:g}] N ({where}), got {wob_n!r}")
 
     # ------------------------------------------------------------------ derived
     @property
@@ -286,6 +356,8 @@ class StickSlipParams:
     def draw_scenario(self, rng: np.random.Generator | None, options: dict | None = None) -> dict:
         """The scenario of one episode: defaults, then (``randomize``) draws from ``rng`` in a
         fixed order, then the reset ``options`` overrides (validated)."""
+        if options is not None and not isinstance(options, Mapping):
+            raise ValueError(f"reset options must be a dict or None, got {type(options).__name__}")
         options = dict(options or {})
         allowed = set(SCENARIO_KEYS) | {"initial_state"}
         unknown = set(options) - allowed
@@ -315,15 +387,16 @@ class StickSlipParams:
             scenario["rpm"] = float(rng.uniform(*RPM_RANGE))
         for key in SCENARIO_KEYS:
             if key in options:
-                try:
-                    value = float(options[key])
-                except (TypeError, ValueError):
-                    raise ValueError(f"reset option {key} must be a number, got {options[key]!r}") from None
+                value = options[key]
+                if not is_number(value):
+                    raise ValueError(f"reset option {key} must be a number, got {value!r}")
                 if not math.isfinite(value) or value < 0:
-                    raise ValueError(f"reset option {key} must be a finite number >= 0, got {options[key]!r}")
-                scenario[key] = value
+                    raise ValueError(f"reset option {key} must be a finite number >= 0, got {value!r}")
+                scenario[key] = float(value)
         if scenario["pipe_length_m"] <= 0 or scenario["pipe_length_m"] > 20e3:
             raise ValueError(f"reset option pipe_length_m must be in (0, 20000] m, got {scenario['pipe_length_m']!r}")
+        self.check_set_points("reset option rpm", scenario["rpm"] if "rpm" in options else None,
+                              "reset option wob_n", scenario["wob_n"] if "wob_n" in options else None)
         if self.set_point_task and scenario["rpm"] <= 0:
             raise ValueError(f"reset option rpm (the speed set point) must be > 0, got {scenario['rpm']!r}")
         if not 0.0 <= scenario["damping_ratio"] < 1.0:
@@ -336,7 +409,7 @@ class StickSlipParams:
             jitter = self.warmup_jitter_s * float(rng.integers(JITTER_LEVELS)) / (JITTER_LEVELS - 1)
         scenario["warmup_s"] = self.warmup_s + jitter
         initial_state = options.get("initial_state", self.initial_state)
-        if initial_state not in ("steady", "stick-slip"):
+        if not isinstance(initial_state, str) or initial_state not in ("steady", "stick-slip"):
             raise ValueError(f"initial_state must be 'steady' or 'stick-slip', got {initial_state!r}")
         scenario["initial_state"] = initial_state
         return scenario

@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit, prange
 
 from ..kernels import FASTMATH, N_SIGNALS
-from ..metrics import STICK_THRESHOLD_RAD_S, teale_mse
+from ..metrics import (SSI_MIN_MEAN_SPEED_RAD_S, STICK_THRESHOLD_RAD_S, TORQUE_FLUCTUATION_MIN_MEAN_N_M,
+                       teale_mse)
 
 # signal columns of the kernel record (drill_env.dynamics.SIGNALS)
 SURF_SPEED, SURF_TORQUE, MOTOR, HOOK, BIT_ANGLE, BIT_SPEED, TOB, WOB, ROP, LATERAL = range(N_SIGNALS)
@@ -24,8 +24,9 @@ SURF_SPEED, SURF_TORQUE, MOTOR, HOOK, BIT_ANGLE, BIT_SPEED, TOB, WOB, ROP, LATER
 # env constants (indices into the float parameter array)
 (P_W_SS, P_W_ROP, P_W_TQ, P_W_ACT, P_SPEED_NOM, P_TORQUE_NOM, P_WOB_NOM, P_ROP_NOM, P_SOFT, P_TWIST,
  P_NOISE, P_TORQUE_MODE, P_SURFACE, P_TEL_PERIOD, P_TEL_DELAY, P_CONTROL_DT, P_SIM_DT, P_BIT_AREA,
- P_STICK, P_SET_POINT_TASK, P_W_TRACK, P_TOLERANCE, P_W_WOB, P_W_TWIST, P_TRIM, P_EPISODE_STEPS) = range(26)
-N_PARAMS = 26
+ P_STICK, P_SET_POINT_TASK, P_W_TRACK, P_TOLERANCE, P_W_WOB, P_W_TWIST, P_TRIM, P_EPISODE_STEPS,
+ P_DIVERGED_SPEED) = range(27)
+N_PARAMS = 27
 
 # window statistics per row: mean, std, max, min of the three window signals (max and min
 # of the bit speed and the surface torque only), stick fraction of the bit
@@ -39,12 +40,20 @@ INFO_KEYS = ("reward_stick_slip", "reward_rop", "reward_torque", "reward_action"
              "surface_torque_fluctuation", "motor_torque_n_m", "hook_load_n", "tob_n_m", "wob_n", "rop_m_per_h",
              "max_lateral_m", "speed_set_point_rad_s", "wob_set_point_n", "torque_command_n_m", "time_s",
              "reward_tracking", "reward_wob", "reward_twist_off", "target_speed_rad_s", "target_wob_n",
-             "window_surface_speed_rad_s", "mse_pa", "twist_off")
+             "window_surface_speed_rad_s", "mse_pa", "twist_off", "diverged")
 (I_R_SS, I_R_ROP, I_R_TQ, I_R_ACT, I_SSI, I_STICK, I_BIT_SPEED, I_SURF_SPEED, I_SURF_TORQUE, I_TQ_FLUCT, I_MOTOR,
  I_HOOK, I_TOB, I_WOB, I_ROP, I_LATERAL, I_SPEED_SET, I_WOB_SET, I_TORQUE_CMD, I_TIME, I_R_TRACK, I_R_WOB,
- I_R_TWIST, I_TARGET_SPEED, I_TARGET_WOB, I_WINDOW_SURF_SPEED, I_MSE, I_TWIST_OFF) = range(len(INFO_KEYS))
+ I_R_TWIST, I_TARGET_SPEED, I_TARGET_WOB, I_WINDOW_SURF_SPEED, I_MSE, I_TWIST_OFF, I_DIVERGED) = range(len(INFO_KEYS))
 N_INFO = len(INFO_KEYS)
 STICK_THRESHOLD = STICK_THRESHOLD_RAD_S
+#: a sample of the string counts as diverged when a signal is not finite or exceeds
+#: DIVERGED_LIMIT in magnitude (SI: rad/s, N m, N, m; physical values stay below 1e7, and the
+#: sums of squares of the window stay finite), or when the surface or bit speed exceeds
+#: DIVERGED_SPEED_FACTOR times the drive's speed limit (P_DIVERGED_SPEED): no stable string
+#: driven within its limits gets there (a string released from its twist-off torque peaks
+#: at a few times the drive limit), a numerically unstable one does within a step
+DIVERGED_LIMIT = 1e12
+DIVERGED_SPEED_FACTOR = 10.0
 
 
 @njit(cache=True, fastmath=FASTMATH)
@@ -87,15 +96,26 @@ def _extremes(x, n):
 
 @njit(cache=True)
 def _post_row(b, rec, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats, last,
-              speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed, target_wob,
+              start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed, target_wob,
               tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward, terminated, info):
     n_hist = hist.shape[2]
     # ------------------------------------------------ samples of this step
     finite = True
+    speed_limit = pp[P_DIVERGED_SPEED]
     for k in range(first, first + count):
         for s in range(N_SIGNALS):
-            if not math.isfinite(rec[k, b, s]):
+            if not abs(rec[k, b, s]) <= DIVERGED_LIMIT:  # also False for NaN
                 finite = False
+        if abs(rec[k, b, BIT_SPEED]) > speed_limit or abs(rec[k, b, SURF_SPEED]) > speed_limit:
+            finite = False
+    diverged = not finite
+    if diverged and is_reset:
+        # a reset state that is not finite (a warm-up that diverged): the episode's first
+        # sample is the steady drilling at its set points (start_signals), so that the
+        # observation, window and info are this episode's and finite; the next step ends it
+        for s in range(N_SIGNALS):
+            rec[first, b, s] = start_signals[b, s]
+        finite = True
     if finite:
         kk = min(count, n_hist)
         pos = hist_pos[b]
@@ -132,7 +152,7 @@ def _post_row(b, rec, first, count, is_reset, a_clip, prev_action, hist, hist_po
     r_twist = 0.0
     set_point_task = pp[P_SET_POINT_TASK] > 0.5
     twist_off = False
-    mse = np.nan
+    mse = 0.0  # reported after finite steps only
     if not is_reset:
         mean_bit = stats[b, ST_MEAN]
         if finite:
@@ -258,12 +278,13 @@ def _post_row(b, rec, first, count, is_reset, a_clip, prev_action, hist, hist_po
     inf_[I_R_ROP] = r_rop
     inf_[I_R_TQ] = r_tq
     inf_[I_R_ACT] = r_act
-    inf_[I_SSI] = (stats[b, ST_HIGH] - stats[b, ST_LOW]) / (2.0 * bit_mean) if bit_mean > 0 else math.inf
+    inf_[I_SSI] = (stats[b, ST_HIGH] - stats[b, ST_LOW]) / (2.0 * max(bit_mean, SSI_MIN_MEAN_SPEED_RAD_S))
     inf_[I_STICK] = stats[b, ST_STUCK]
     inf_[I_BIT_SPEED] = last[b, BIT_SPEED]
     inf_[I_SURF_SPEED] = last[b, SURF_SPEED]
     inf_[I_SURF_TORQUE] = last[b, SURF_TORQUE]
-    inf_[I_TQ_FLUCT] = (stats[b, ST_HIGH + 2] - stats[b, ST_LOW + 2]) / (2.0 * abs(t_mean)) if t_mean != 0 else math.inf
+    inf_[I_TQ_FLUCT] = ((stats[b, ST_HIGH + 2] - stats[b, ST_LOW + 2])
+                        / (2.0 * max(abs(t_mean), TORQUE_FLUCTUATION_MIN_MEAN_N_M)))
     inf_[I_MOTOR] = last[b, MOTOR]
     inf_[I_HOOK] = last[b, HOOK]
     inf_[I_TOB] = last[b, TOB]
@@ -282,6 +303,7 @@ def _post_row(b, rec, first, count, is_reset, a_clip, prev_action, hist, hist_po
     inf_[I_WINDOW_SURF_SPEED] = stats[b, ST_MEAN + 1]
     inf_[I_MSE] = mse
     inf_[I_TWIST_OFF] = 1.0 if twist_off else 0.0
+    inf_[I_DIVERGED] = 1.0 if diverged else 0.0
 
 
 # action-to-command constants (indices into the float array of apply_actions)
@@ -319,24 +341,24 @@ def apply_actions(actions, a_clip, speed_set, wob_set, torque_cmd, target_speed,
 
 @njit(cache=True)
 def post_process(rows, rec, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats, last,
-                 speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed, target_wob,
+                 start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed, target_wob,
                  tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward, terminated, info):
     """Post-process rows ``rows`` (int64) of the batch after an env step (is_reset False: the
     samples rec[first:first + count, row]) or a reset (is_reset True: the one sample
     rec[first, row]); everything per row is updated in place (see the module docstring)."""
     for r in range(rows.shape[0]):
         _post_row(rows[r], rec, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats,
-                  last, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed, target_wob,
+                  last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed, target_wob,
                   tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward, terminated, info)
 
 
 @njit(cache=True, parallel=True)
 def post_process_parallel(rows, rec, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats,
-                          last, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed,
+                          last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed,
                           target_wob, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward,
                           terminated, info):
     """:func:`post_process` with the rows spread over Numba's threads (same results)."""
     for r in prange(rows.shape[0]):
         _post_row(rows[r], rec, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats,
-                  last, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed, target_wob,
+                  last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed, target_wob,
                   tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward, terminated, info)

@@ -18,24 +18,40 @@ from .params import (RPM, SPEED_NOMINAL_RAD_S, TORQUE_NOMINAL_N_M,  # noqa: F401
                      WOB_NOMINAL_N, StickSlipParams)
 
 
+def _has_bool(obj) -> bool:
+    """Whether a (nested) list or tuple holds a bool (NumPy would read it as 0 or 1)."""
+    if isinstance(obj, (list, tuple)):
+        return any(_has_bool(v) for v in obj)
+    return isinstance(obj, (bool, np.bool_))
+
+
 def check_actions(actions, n_envs: int | None) -> np.ndarray:
-    """Actions as float64 of shape (2,) (n_envs None) or (n_envs, 2), finite; ValueError otherwise."""
+    """Actions as float64 of shape (2,) (n_envs None) or (n_envs, 2), finite; ValueError otherwise.
+
+    Accepted: real numbers (float, int, NumPy floating or integer arrays and scalars) in
+    the action space's shape.  Rejected with a ``ValueError`` naming the action space:
+    strings, bools, complex numbers, datetimes, objects, another shape, NaN or inf."""
     if n_envs is None and type(actions) is np.ndarray and actions.shape == (2,) and actions.dtype.kind == "f":
         # the common case, checked without temporaries
         a0, a1 = float(actions[0]), float(actions[1])
         if math.isfinite(a0) and math.isfinite(a1):
             return actions.astype(np.float64)
     shape = (2,) if n_envs is None else (n_envs, 2)
+    space = f"the action space Box(-1.0, 1.0, {shape}, float32)"
     try:
-        a = np.asarray(actions, dtype=np.float64)
+        a = np.asarray(actions)
     except (TypeError, ValueError):
-        raise ValueError(f"action must be an array of finite numbers of shape {shape}, got {actions!r}") from None
+        a = None
+    if a is None or a.dtype.kind not in "fiu" or (type(actions) is not np.ndarray and _has_bool(actions)):
+        kind = "" if a is None else f" (dtype {a.dtype})"
+        raise ValueError(f"action must be real numbers in {space}, got {actions!r}{kind}")
     if a.shape != shape:
-        raise ValueError(f"action must have shape {shape}, got shape {a.shape}")
+        raise ValueError(f"action must have the shape {shape} of {space}, got shape {a.shape}")
+    a = a.astype(np.float64, copy=False)
     if not np.all(np.isfinite(a)):
         bad = a.tolist() if n_envs is None else np.flatnonzero(~np.all(np.isfinite(a), axis=1)).tolist()
-        raise ValueError(f"action must be finite, got {bad}" if n_envs is None
-                         else f"actions must be finite; sub-env(s) {bad} are not")
+        raise ValueError(f"action must be finite numbers in {space}, got {bad}" if n_envs is None
+                         else f"actions must be finite numbers in {space}; sub-env(s) {bad} are not")
     return a
 
 

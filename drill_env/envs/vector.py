@@ -60,7 +60,11 @@ class StickSlipVectorEnv(ParamsView, VectorEnv):
 
     Info: a dict of arrays (num_envs,), one per key of the single env's info, with the
     Gymnasium masks ``info["_key"]``; ``info["scenario"]`` a dict of arrays.  After a reset
-    ``mse_pa`` and ``twist_off`` are masked out, as the single env does not report them.
+    ``mse_pa`` and ``twist_off`` are masked out, as the single env does not report them;
+    ``mse_pa`` is masked out (and 0) at a diverged step too.  Every value is finite.
+
+    The env pickles and deep-copies at any ``num_envs``; the copy steps exactly as the
+    original.
     ``reset(options=...)`` takes the single env's options (applied to every sub-env being
     reset) and ``reset_mask``.
     """
@@ -212,9 +216,12 @@ class StickSlipVectorEnv(ParamsView, VectorEnv):
             if key == "twist_off":
                 infos[key] = column > 0.5
                 mask = present & ~after_reset
+            elif key == "diverged":
+                infos[key] = column > 0.5
+                mask = present
             elif key == "mse_pa":
                 infos[key] = column.copy()
-                mask = present & ~after_reset & ~np.isnan(column)
+                mask = present & ~after_reset & ~(values[:, post.I_DIVERGED] > 0.5)
             else:
                 infos[key] = column.copy()
                 mask = present
