@@ -568,3 +568,25 @@ def test_citation_file():
 def test_py_typed_marker():
     marker = ROOT / "drill_env" / "py.typed"
     assert marker.is_file() and marker.read_text() == ""
+
+
+@pytest.mark.slow
+def test_wheel_carries_the_package_files(tmp_path):
+    """The wheel built from this checkout ships py.typed, the LICENSE and the README as its
+    long description (built offline with the installed setuptools, about 10-30 s)."""
+    import zipfile
+
+    pytest.importorskip("setuptools")
+    src = tmp_path / "src"
+    shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(".git", ".venv", ".ci-venv", "logs", "benchmark",
+                                                             "build", "dist", "*.egg-info", "__pycache__"))
+    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
+                           str(src), "-w", str(tmp_path / "dist")], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    (wheel,) = (tmp_path / "dist").glob("drill_env-*.whl")
+    names = zipfile.ZipFile(wheel).namelist()
+    assert "drill_env/py.typed" in names
+    assert any(n.endswith(".dist-info/licenses/LICENSE") or n.endswith(".dist-info/LICENSE") for n in names), names
+    metadata = zipfile.ZipFile(wheel).read(next(n for n in names if n.endswith(".dist-info/METADATA"))).decode()
+    assert "License" in metadata and "MIT" in metadata
+    assert "## Quick start" in metadata
