@@ -183,7 +183,10 @@ def test_response_json_contract():
                           "--duration-s", "2", "--json"])
     assert code == 0
     report = strict_json(text)
-    assert set(report) == {"t_s", "probe"}
+    assert set(report) == {"t_s", "probe", "diverged", "divergence", "diverged_at_s", "stop_reason",
+                           "buckled_modes", "initial_shape", "wall_time_s", "compile_time_s"}
+    assert report["diverged"] is False and report["divergence"] is None and report["stop_reason"] is None
+    assert report["initial_shape"] is None  # an initial velocity, not a shape
     assert set(report["probe"]) == {"u", "v", "w", "theta_y", "theta_z", "phi"}
     t = np.array(report["t_s"])
     assert t[0] == 0.0 and t[-1] == pytest.approx(2.0) and np.all(np.diff(t) > 0)
@@ -194,7 +197,7 @@ def test_response_json_contract():
 
 
 def test_response_no_coupling_gives_no_axial_or_torsional_probe_motion():
-    code, text = run_cli(["response", "--case", "initial-displacement", "--node", "10", "--amplitude", "0.1",
+    code, text = run_cli(["response", "--case", "initial-displacement", "--node", "10", "--amplitude", "0.05",
                           "--duration-s", "2", "--no-coupling", "--json"])
     assert code == 0
     probe = strict_json(text)["probe"]
@@ -213,7 +216,7 @@ def test_response_no_coupling_gives_no_axial_or_torsional_probe_motion():
         (["simulate", "--out", "x.txt"], "--out"),
         (["simulate", "--record-node", "0"], "--record-node"),
         (["simulate", "--record-node", "999", "--duration-s", "1"], "node"),
-        (["simulate", "--damping-ratio", "1", "--duration-s", "1"], "damping_ratio"),
+        (["simulate", "--damping-ratio", "1", "--duration-s", "1"], "--damping-ratio"),
         (["simulate", "--modes", "0"], "--modes"),
         (["response", "--case", "initial-velocity", "--node", "999", "--amplitude", "1"], "--node"),
         (["response", "--case", "initial-velocity", "--node", "10", "--amplitude", "nan"], "--amplitude"),
