@@ -19,6 +19,7 @@ TOP_AXIAL_CHOICES = ("fixed", "free")
 TOP_TORSION_CHOICES = ("fixed", "free")
 BIT_LATERAL_CHOICES = ("pinned", "clamped", "free")
 BIT_AXIAL_CHOICES = ("spring", "fixed", "free")
+WOB_LAW_CHOICES = ("mean-w0", "eq18-as-printed")  # BitRockConfig.wob_law; index = the kernels' code
 
 
 def _require_finite(owner: str, name: str, value: float) -> float:
@@ -242,17 +243,23 @@ class GravityConfig:
 class BitRockConfig:
     """Bit-rock interaction (paper eqs. 18-21).
 
-    WOB = W0 + k_f x0 (1 - sin phi_bit); TOB = mu_k * WOB * R * xi(phi_bit_dot),
-    xi(w) = tanh(w) + alpha1 w / (1 + alpha2 w^2).
+    WOB = max(W0 - k_f x0 sin(phi_bit), 0) (``wob_law="mean-w0"``, the default) or
+    W0 + k_f x0 (1 - sin(phi_bit)) (``"eq18-as-printed"``, the legacy law);
+    TOB = mu_k * WOB * R * xi(phi_bit_dot), xi(w) = tanh(w) + alpha1 w / (1 + alpha2 w^2);
+    ROP = x0 * WOB / W_ref * max(phi_bit_dot, 0) / (2 pi).  See :mod:`drill_env.bit_rock`.
 
     Parameters
     ----------
     mean_wob_n : float
-        Mean weight on bit W0 (N), >= 0.  Also the static bit load of the gravity field.
+        Mean weight on bit W0 (N), >= 0.  Also the static bit load of the gravity field
+        (geometric stiffness, buckling, hook load); with the default law it is the law's
+        time-mean WOB as well.
     formation_stiffness_n_m : float
         Formation contact stiffness k_f (N/m), > 0.
     depth_of_cut_m : float
-        Depth of cut per revolution x0 (m), >= 0.
+        Depth of cut per revolution x0 (m) at the reference WOB, >= 0.  0 is a bit that does
+        not cut: constant WOB W0 and ROP = 0 (everything stays finite; a consumer that
+        normalises by a nominal ROP proportional to x0 must reject 0 itself).
     friction_coefficient : float
         Kinetic friction coefficient mu_k, >= 0.
     alpha1, alpha2 : float
@@ -262,6 +269,18 @@ class BitRockConfig:
         its reported torque (~5000 N m) implies R = 1 m, the default.
     bit_diameter_m : float
         Bit (hole) diameter (m), > 0, for the mechanical specific energy; default 12 1/4 in.
+    wob_law : {"mean-w0", "eq18-as-printed"}
+        "mean-w0" (default): WOB = max(W0 - k_f x0 sin phi_bit, 0), whose mean over a
+        revolution is W0 (while W0 >= k_f x0), the WOB that the geometric stiffness,
+        buckling and hook load use; below k_f x0 the bit leaves the rock for part of the
+        revolution (WOB = 0 there, never negative).  ROP uses ``reference_wob_n``.
+        "eq18-as-printed": the paper's eq. 18 as printed, WOB = W0 + k_f x0 (1 - sin phi_bit),
+        mean W0 + k_f x0 (125 kN at the paper's data); ROP = x0 WOB / W0 (0 when W0 = 0).
+        Bit for bit the law of the v0 environments.
+    reference_wob_n : float
+        Reference WOB W_ref (N), > 0, at which the depth of cut per revolution is x0
+        (``wob_law="mean-w0"``; the legacy law uses W0 instead).  Default 100 kN: 6.6 m/h at
+        the paper's 100 kN and 110 rpm.
     """
 
     mean_wob_n: float = 100e3
@@ -272,13 +291,18 @@ class BitRockConfig:
     alpha2: float = 1.0
     friction_radius_m: float = 1.0
     bit_diameter_m: float = 0.3112
+    wob_law: str = "mean-w0"
+    reference_wob_n: float = 100e3
 
     def __post_init__(self) -> None:
         owner = "BitRockConfig"
         for name in ("mean_wob_n", "depth_of_cut_m", "friction_coefficient", "alpha1", "alpha2"):
             object.__setattr__(self, name, _require_non_negative(owner, name, getattr(self, name)))
-        for name in ("formation_stiffness_n_m", "friction_radius_m", "bit_diameter_m"):
+        for name in ("formation_stiffness_n_m", "friction_radius_m", "bit_diameter_m", "reference_wob_n"):
             object.__setattr__(self, name, _require_positive(owner, name, getattr(self, name)))
+        if not isinstance(self.wob_law, str):
+            raise ValueError(f"{owner}.wob_law must be one of {', '.join(WOB_LAW_CHOICES)}; got {self.wob_law!r}")
+        _require_choice(owner, "wob_law", self.wob_law, WOB_LAW_CHOICES)
 
 
 @dataclass(frozen=True)

@@ -17,8 +17,10 @@ the static equilibrium of the gravity field with the mean WOB of the configurati
   H0 - Delta W and the geometric stiffness changes by Delta W K_W (K_W the geometric
   stiffness of a unit compression), a term of Q.  The applied W follows the set point
   through the draw-works lag.
-* Q also holds: the torque on bit -TOB at the bit's phi; the WOB fluctuation of paper
-  eq. 18 about the applied W, -(WOB - W) = -k_f x0 (1 - sin phi_bit), at the bit's u; the
+* Q also holds: the torque on bit -TOB at the bit's phi; the WOB fluctuation about the
+  applied W at the bit's u, -(WOB - W): k_f x0 sin phi_bit with the default law (mean
+  zero: the mean applied WOB is the W of the axial force field), -k_f x0 (1 - sin phi_bit)
+  with the paper's eq. 18 as printed (``BitRockConfig.wob_law``, :mod:`drill_env.bit_rock`); the
   top drive's motor torque at the top phi (top drive only); wellbore-wall contact forces
   and friction torques at every node.
 
@@ -40,7 +42,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import scipy.linalg as sla
 
-from .bit_rock import rop_law, tob_law, wob_law
+from .bit_rock import rop_law, rop_reference_wob_n, tob_law, wob_law, wob_law_code
 from .config import DrillStringConfig
 from .drive import (
     SPEED_CONTROL,
@@ -83,9 +85,13 @@ class SimulationOptions:
     bit_rock : bool
         Include the bit-rock interaction (False for the paper's free/forced responses).
     sim_dt_s : float
-        Step of the reduced-order integrator (s), in (0, 0.1].  Default 0.02: the stick-slip
-        statistics agree to 0.1 % with steps of 0.0025 s (the linear part is exact; the
-        step only samples the bit and wall forces).
+        Step of the reduced-order integrator (s), in (0, 0.1]: its records, set points and
+        controls are on this grid.  The integrator sub-cycles it when the kept basis needs a
+        finer step (:attr:`drill_env.reduced.ReducedOrderSimulator.substeps`, chosen from
+        the stiffness of the explicit bit friction; 1 for the default 4 modes per kind, 3
+        for 16).  Default 0.02: at the 120 s default case (statistics over t >= 40 s) the
+        mean TOB of 4, 8 and 16 modes per kind agrees with steps of 0.0025 s and with the
+        full order to 0.2 %.
     rtol : float
         Relative tolerance of the full-order integrator.
     initial_lateral_offset_m : float
@@ -258,7 +264,8 @@ class StringDynamics:
         load = np.zeros(self.model.n_dofs)
         if self.options.bit_rock:
             wob = self.static_wob_n if wob_n is None else float(wob_n)
-            wob0 = float(wob_law(bit_angle_rad, wob, bit_cfg.formation_stiffness_n_m, bit_cfg.depth_of_cut_m))
+            wob0 = float(wob_law(bit_angle_rad, wob, bit_cfg.formation_stiffness_n_m, bit_cfg.depth_of_cut_m,
+                                 wob_law_code(bit_cfg)))
             tob0 = self.initial_torque_n_m(bit_angle_rad, speed_rad_s, wob)
             load += -tob0 * self.row_bit_phi - (wob0 - wob) * self.row_bit_u
             if self.top_drive:
@@ -278,7 +285,7 @@ class StringDynamics:
         b = self.config.bit
         speed = self.frame_speed_rad_s if speed_rad_s is None else float(speed_rad_s)
         wob = self.static_wob_n if wob_n is None else float(wob_n)
-        wob0 = float(wob_law(bit_angle_rad, wob, b.formation_stiffness_n_m, b.depth_of_cut_m))
+        wob0 = float(wob_law(bit_angle_rad, wob, b.formation_stiffness_n_m, b.depth_of_cut_m, wob_law_code(b)))
         return float(tob_law(wob0, speed, b.friction_coefficient, b.friction_radius_m, b.alpha1, b.alpha2))
 
     def initial_integrator(self, bit_angle_rad: float = 0.0, speed_rad_s: float | None = None,
@@ -309,11 +316,12 @@ class StringDynamics:
                                 td.max_torque_n_m, td.max_speed_rad_s)
 
     def bit_forces(self, bit_angle_rad, bit_speed_rad_s, applied_wob_n):
-        """(WOB, TOB, ROP) at the bit: paper eqs. 18-21 around the applied WOB set point."""
+        """(WOB, TOB, ROP) at the bit: paper eqs. 18-21 (``config.bit.wob_law``) around the
+        applied WOB set point."""
         b = self.config.bit
-        wob = wob_law(bit_angle_rad, applied_wob_n, b.formation_stiffness_n_m, b.depth_of_cut_m)
+        wob = wob_law(bit_angle_rad, applied_wob_n, b.formation_stiffness_n_m, b.depth_of_cut_m, wob_law_code(b))
         tob = tob_law(wob, bit_speed_rad_s, b.friction_coefficient, b.friction_radius_m, b.alpha1, b.alpha2)
-        return wob, tob, rop_law(wob, bit_speed_rad_s, b.depth_of_cut_m, b.mean_wob_n)
+        return wob, tob, rop_law(wob, bit_speed_rad_s, b.depth_of_cut_m, rop_reference_wob_n(b))
 
     def wall_forces(self, v, w, v_dot, w_dot, node_spin_rad_s):
         """Wall contact on nodal arrays (..., n_nodes): (F_v, F_w, torque)."""

@@ -1,9 +1,11 @@
 """The reduced-order hot loop, compiled by Numba: ETD2 steps of a batch of drill strings.
 
 One kernel, :func:`etd2_run` (and :func:`etd2_run_parallel`, the same tile loop spread
-over threads), advances chosen rows of a batch of strings by ``n_steps`` steps of the
-exponential integrator described in :mod:`drill_env.reduced`, and can record the signals
-on the way.  The force laws it applies are the package's own ufuncs and node law
+over threads), advances chosen rows of a batch of strings by ``n_steps`` requested steps
+of the exponential integrator described in :mod:`drill_env.reduced`, and can record the
+signals on the way.  A requested step is ``fl[F_SUBSTEPS]`` integrator steps (sub-cycling,
+:attr:`drill_env.reduced.ReducedOrderSimulator.substeps`): ``n_steps`` and
+``record_every`` count requested steps, so callers never see the sub-cycling.  The force laws it applies are the package's own ufuncs and node law
 (:mod:`drill_env.bit_rock`, :mod:`drill_env.drive`, :mod:`drill_env.wall`): there is no
 second copy of the physics here, only the loops that a NumPy version would spend its time
 allocating temporaries for.
@@ -36,9 +38,11 @@ from .wall import wall_node
 (S_OMEGA, S_W0_STATIC, S_KF, S_X0, S_MU, S_R, S_A1, S_A2, S_W0_ROP, S_KP, S_KI, S_TMAX, S_WMAX,
  S_WALL_K, S_WALL_MU, S_WALL_VREG, S_DW_TAU, S_DW_RATE, S_DT, S_HOOK0) = range(20)
 N_SCALARS = 20
-# indices into the switch array
-F_BIT_ROCK, F_LATERAL, F_TOP_DRIVE, F_WALL, F_COUPLING, F_CONST_FORCE = range(6)
-N_FLAGS = 6
+# indices into the switch array: F_SUBSTEPS is the number of integrator steps per requested
+# step (>= 1; S_DT is the integrator's own step), F_WOB_LAW the code of the WOB law
+# (drill_env.bit_rock.wob_law: 0 "mean-w0", 1 "eq18-as-printed")
+F_BIT_ROCK, F_LATERAL, F_TOP_DRIVE, F_WALL, F_COUPLING, F_CONST_FORCE, F_SUBSTEPS, F_WOB_LAW = range(8)
+N_FLAGS = 8
 N_SIGNALS = 10  # order of drill_env.dynamics.SIGNALS
 # matrices of the CSR pool (KernelOperators.matrix_row0 index)
 M_E, M_F1, M_F2DT, M_DAMP, M_KW, M_PV, M_PW, M_PPHI, M_READ = range(9)
@@ -160,7 +164,8 @@ def _tile_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, lam, ptr, id
         tob = 0.0
         dw = 0.0
         if fl[F_BIT_ROCK]:
-            wob = wob_law(fr[b] + stage * omega * sct[S_DT, b] + s1[b], wa[b], sct[S_KF, b], sct[S_X0, b])
+            wob = wob_law(fr[b] + stage * omega * sct[S_DT, b] + s1[b], wa[b], sct[S_KF, b], sct[S_X0, b],
+                          float(fl[F_WOB_LAW]))
             tob = tob_law(wob, omega + s2[b], sct[S_MU, b], sct[S_R, b], sct[S_A1, b], sct[S_A2, b])
             dw = wob - wa[b]  # the applied set point itself shifts the static field (kw term, hook load)
         top_speed = omega + s3[b]
@@ -272,7 +277,7 @@ def _tile_record(X, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, va
         tob = 0.0
         rop = 0.0
         if fl[F_BIT_ROCK]:
-            wob = wob_law(bit_angle, wa[b], sct[S_KF, b], sct[S_X0, b])
+            wob = wob_law(bit_angle, wa[b], sct[S_KF, b], sct[S_X0, b], float(fl[F_WOB_LAW]))
             tob = tob_law(wob, bit_speed, sct[S_MU, b], sct[S_R, b], sct[S_A1, b], sct[S_A2, b])
             rop = rop_law(wob, bit_speed, sct[S_X0, b], sct[S_W0_ROP, b])
         top_speed = omega + s3[b]
@@ -350,15 +355,19 @@ def _run_tile(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, t
         tq[b] = torque_cmd[r]
     n_rec_max = rec_signals.shape[0]
     k_rec = 0
-    for step in range(n_steps + 1):
-        if record_every > 0 and step % record_every == 0 and k_rec < n_rec_max:
+    # sub-cycling: every requested step is fl[F_SUBSTEPS] integrator steps of S_DT
+    n_sub = fl[F_SUBSTEPS]
+    n_total = n_steps * n_sub
+    every = record_every * n_sub
+    for step in range(n_total + 1):
+        if every > 0 and step % every == 0 and k_rec < n_rec_max:
             _tile_record(Xt, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, val, row0, clearance.shape[0],
                          fl, rec_signals, k_rec, rows, t0, rec_modal, alive, s1, s2, s3, s4, s5, lat_v, lat_w, lat2)
             k_rec += 1
             for b in range(nb):
                 if not alive[b] and dead_at[b] == 0:
                     dead_at[b] = k_rec
-        if step == n_steps:
+        if step == n_total:
             break
         _tile_forces(Xt, w, 0.0, fr, ig, wa, sp, tq, torque_mode, sct, lam, ptr, idx, val, row0,
                      pairs, ents, ew, clearance, radius, const_force, fl, U0, rhs, outer, s1, s2, s3, motor, top)
@@ -449,7 +458,8 @@ def _run_one_tile(tile, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd
 @njit(cache=True)
 def etd2_run(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, n_steps, record_every,
              rec_signals, rec_modal, lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc, fl):
-    """Advance the strings ``rows`` of a batch by n_steps ETD2 steps (in place), tile by tile.
+    """Advance the strings ``rows`` of a batch by n_steps requested steps (in place), tile by
+    tile; each is fl[F_SUBSTEPS] ETD2 steps of the scalar S_DT (the integrator's step).
 
     X (B, >= 2m) modal states (q, q') in each row's first 2m entries; frame, integ, wob_app
     (B,) frame angle, PI integral, applied WOB; speed_set, wob_set, torque_cmd (B,) set

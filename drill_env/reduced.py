@@ -21,14 +21,36 @@ exactly, x -> E x, and the force is taken linear over the step:
     x_{n+1} = a + F2 (n(a) - n(x_n)) / dt
 
 with E, F1, F2 from one matrix exponential (Van Loan).  Exact for the undamped linear
-string at any step (energy is conserved to round-off), second order in the forces, and
-stable for the bit-friction slope at the env's steps.  Everything is batched: a state
-array has a leading axis of independent strings, and a step is a handful of matrix
-products with no loop over DOFs.
+string at any step (energy is conserved to round-off) and second order in the forces.
+Everything is batched: a state array has a leading axis of independent strings, and a step
+is a handful of matrix products with no loop over DOFs.
+
+Sub-cycling.  The forces are explicit, and the stiffest of them is the bit friction: near
+a stick its slope dTOB/dphi_dot = mu W R xi'(0) (xi'(0) = 1 + alpha1, the largest slope)
+acts as a viscous coefficient on the bit, a rank-one damping c c^T in modal coordinates
+(c the bit-twist row) whose rate is
+
+    r = (1 + alpha1) mu_k W_max R |c|^2        (1/s),
+
+W_max the law's largest WOB (W0 + k_f x0, or W0 + 2 k_f x0 for eq. 18 as printed).  An
+explicit second-order step is stable on x' = -r x only while r h <= 2, and the modes that
+raise r are the drill collar's torsional modes (48.6 and 52.3 rad/s on the default mesh,
+which carry most of the bit's twist): kept, they push r from 45 1/s (4 modes per kind)
+to 138 (8) and 272 (16), and at h = 0.02 s the stick phases are then mis-integrated (mean
+TOB of the default case +7 % with 8 modes, +12 % with 16).  So every requested step dt is
+cut into n = ceil(r dt / RATE_STEP_LIMIT) integrator steps (:func:`friction_substeps`,
+:attr:`ReducedOrderSimulator.substeps`).  Measured on the default 120 s case (16 modes per
+kind, mean TOB over t >= 40 s against h = 0.0025 s): r h = 1.81 agrees to 0.03 %, 2.18 to
+0.4 %, 2.39 to 1.4 %, 2.72 is 6 % off.  RATE_STEP_LIMIT = 2.2 keeps every environment
+scenario of the default basis at one step (the largest, the 600 m top-drive string with
+the printed law, has r dt = 2.14) and gives n = 1, 2, 3 for 4, 8, 16 modes per kind at
+dt = 0.02 s.  The rule uses the configured mu_k, W0 and R; rows whose scalars raise them
+(randomised friction, a larger WOB set point) raise r in proportion.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,9 +59,33 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
 from . import kernels
+from .bit_rock import rop_reference_wob_n, wob_law_code
 from .dynamics import SIGNALS, StringDynamics, control_mode_code
 
 PARALLEL_MIN_ROWS = 2 * kernels.TILE  # batches from this size are spread over threads
+RATE_STEP_LIMIT = 2.2  # largest r h of the explicit bit friction per integrator step (module docstring)
+MAX_SUBSTEPS = 1000  # the rule's cap: a basis that needs more is not resolved (it diverges visibly)
+
+
+def friction_rate(dynamics: StringDynamics, c_bit_phi: np.ndarray) -> float:
+    """r = (1 + alpha1) mu_k W_max R |c|^2 (1/s): the largest rate of the bit friction's
+    linearised (rank-one) damping on a basis whose bit-twist row is ``c_bit_phi`` (W_max the
+    WOB law's largest value at the configured W0); 0 without bit-rock interaction."""
+    if not dynamics.options.bit_rock:
+        return 0.0
+    b = dynamics.config.bit
+    amplitude = b.formation_stiffness_n_m * b.depth_of_cut_m
+    w_max = b.mean_wob_n + (2.0 if b.wob_law == "eq18-as-printed" else 1.0) * amplitude
+    c = np.asarray(c_bit_phi, dtype=float)
+    return float((1.0 + b.alpha1) * b.friction_coefficient * w_max * b.friction_radius_m * (c @ c))
+
+
+def friction_substeps(rate_1_s: float, dt_s: float) -> int:
+    """Integrator steps per requested step dt: ceil(r dt / RATE_STEP_LIMIT), in [1, MAX_SUBSTEPS]."""
+    need = rate_1_s * dt_s / RATE_STEP_LIMIT
+    if not math.isfinite(need):
+        return MAX_SUBSTEPS
+    return int(min(max(1, math.ceil(need)), MAX_SUBSTEPS))
 
 
 def _drop_round_off(a: np.ndarray, rel_tol: float = 1e-12) -> np.ndarray:
@@ -98,14 +144,30 @@ class ReducedOrderSimulator:
         Modes (indices into ``dynamics.modes``) to keep; default
         ``dynamics.reduced_basis_indices()``.
     dt_s : float, optional
-        Step (s); default ``dynamics.options.sim_dt_s``.
+        Requested step (s): the grid of records, set points and controls; default
+        ``dynamics.options.sim_dt_s``.
     static_correction : bool
         Enrich the basis with the static shapes of the bit and drive loads
         (:meth:`StringDynamics.reduced_basis`); default True.
+    substeps : int, optional
+        Integrator steps per requested step (>= 1); default (None) the rule of the module
+        docstring, :func:`friction_substeps` of :func:`friction_rate`.
+
+    Attributes
+    ----------
+    dt_s : float
+        The requested step (s).
+    substeps : int
+        Integrator steps per requested step: 1 for the default basis (4 modes per kind) at
+        0.02 s, 2 for 8 and 3 for 16 modes per kind.
+    internal_dt_s : float
+        The integrator's own step dt_s / substeps (s).
+    friction_rate_1_s : float
+        r of :func:`friction_rate` for this basis (1/s).
     """
 
     def __init__(self, dynamics: StringDynamics, basis_indices=None, dt_s: float | None = None,
-                 static_correction: bool = True):
+                 static_correction: bool = True, substeps: int | None = None):
         d = dynamics
         self.dynamics = d
         idx = d.reduced_basis_indices() if basis_indices is None else np.asarray(basis_indices, dtype=int)
@@ -118,6 +180,18 @@ class ReducedOrderSimulator:
         m = phi.shape[1]
         self.n_modes = m
         self.dt_s = float(d.options.sim_dt_s if dt_s is None else dt_s)
+        if not (math.isfinite(self.dt_s) and self.dt_s > 0.0):
+            raise ValueError(f"dt_s must be a finite number > 0 s, got {dt_s!r}")
+        self.c_bit_phi = d.row_bit_phi @ phi
+        self.friction_rate_1_s = friction_rate(d, self.c_bit_phi)
+        if substeps is None:
+            self.substeps = friction_substeps(self.friction_rate_1_s, self.dt_s)
+        else:
+            if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or not 1 <= substeps <= MAX_SUBSTEPS:
+                raise ValueError(f"substeps must be an integer in [1, {MAX_SUBSTEPS}], got {substeps!r}")
+            self.substeps = int(substeps)
+        self.internal_dt_s = self.dt_s / self.substeps  # exactly dt_s for one substep
+        h = self.internal_dt_s
         omega = d.frame_speed_rad_s
         modal_damping = 2.0 * d.options.damping_ratio * np.sqrt(np.abs(lam))
         modal_damping[np.array(kinds) == "rigid"] = 0.0
@@ -133,16 +207,15 @@ class ReducedOrderSimulator:
         aug[: 2 * m, : 2 * m] = L
         aug[m : 2 * m, 2 * m : 3 * m] = np.eye(m)
         aug[2 * m : 3 * m, 3 * m :] = np.eye(m)
-        ex = sla.expm(aug * self.dt_s)
+        ex = sla.expm(aug * h)
         # exp(L t) is block diagonal over the connected blocks of L: the entries between blocks
         # are round-off, set to zero (the propagators stay exact for the operator L)
         _, block = connected_components(csr_matrix((L != 0) | (L.T != 0)), directed=False)
         same = block[:, None] == block[None, :]
         self._E = np.ascontiguousarray(np.where(same, ex[: 2 * m, : 2 * m], 0.0))
         self._F1 = np.ascontiguousarray(np.where(same[:, m:], ex[: 2 * m, 2 * m : 3 * m], 0.0))
-        self._F2dt = np.ascontiguousarray(np.where(same[:, m:], ex[: 2 * m, 3 * m :] / self.dt_s, 0.0))
-        # signal rows in modal coordinates
-        self.c_bit_phi = d.row_bit_phi @ phi
+        self._F2dt = np.ascontiguousarray(np.where(same[:, m:], ex[: 2 * m, 3 * m :] / h, 0.0))
+        # signal rows in modal coordinates (c_bit_phi above)
         self.c_bit_u = d.row_bit_u @ phi
         self.c_top_phi = d.row_top_phi @ phi
         self.c_surface_torque = d.row_surface_torque @ phi
@@ -209,7 +282,7 @@ class ReducedOrderSimulator:
         sc[kernels.S_R] = b.friction_radius_m
         sc[kernels.S_A1] = b.alpha1
         sc[kernels.S_A2] = b.alpha2
-        sc[kernels.S_W0_ROP] = b.mean_wob_n
+        sc[kernels.S_W0_ROP] = rop_reference_wob_n(b)
         sc[kernels.S_KP] = d.speed_kp
         sc[kernels.S_KI] = d.speed_ki
         sc[kernels.S_TMAX] = td.max_torque_n_m
@@ -219,7 +292,7 @@ class ReducedOrderSimulator:
         sc[kernels.S_WALL_VREG] = wall.friction_speed_m_s
         sc[kernels.S_DW_TAU] = dw.time_constant_s
         sc[kernels.S_DW_RATE] = dw.rate_limit_n_s
-        sc[kernels.S_DT] = self.dt_s
+        sc[kernels.S_DT] = self.internal_dt_s  # the integrator's step (sub-cycling)
         sc[kernels.S_HOOK0] = d.model.gravity.hook_load_n
         fl = np.zeros(kernels.N_FLAGS, dtype=np.int64)
         fl[kernels.F_BIT_ROCK] = d.options.bit_rock
@@ -228,6 +301,8 @@ class ReducedOrderSimulator:
         fl[kernels.F_WALL] = d.wall_on
         fl[kernels.F_COUPLING] = self.coupling
         fl[kernels.F_CONST_FORCE] = self.constant_force is not None
+        fl[kernels.F_SUBSTEPS] = self.substeps
+        fl[kernels.F_WOB_LAW] = int(wob_law_code(b))
         const = self.constant_force if self.constant_force is not None else np.zeros(self.n_modes)
         c = np.ascontiguousarray
         rows, cols = kernels.sparse_rows, kernels.sparse_columns

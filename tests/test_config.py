@@ -257,11 +257,39 @@ def test_mud_density_below_steel_accepted_and_negative_rejected():
         ("alpha1", float("inf")),
         ("alpha2", -1.0),
         ("friction_radius_m", 0.0),
+        ("bit_diameter_m", -0.3),
+        ("reference_wob_n", 0.0),
+        ("reference_wob_n", float("inf")),
+        ("wob_law", "eq18"),
+        ("wob_law", None),
+        ("wob_law", 1),
     ],
 )
 def test_bit_rock_validation(field, value):
     with pytest.raises(ValueError, match=field):
         BitRockConfig(**{field: value})
+
+
+def test_bit_rock_laws_and_reference():
+    b = BitRockConfig()
+    assert b.wob_law == "mean-w0" and b.reference_wob_n == 100e3
+    assert BitRockConfig(wob_law="eq18-as-printed").wob_law == "eq18-as-printed"
+    assert BitRockConfig(reference_wob_n=np.float32(5e4)).reference_wob_n == 5e4
+
+
+def test_zero_depth_of_cut_runs_finitely():
+    # issue 11 item 9: x0 = 0 passed validation and then divided by zero in compiled code.
+    # It is a bit that does not cut (constant WOB, ROP 0): the simulator's records are finite.
+    from drill_env.dynamics import SimulationOptions
+    from drill_env.simulation import simulate
+
+    for law in ("mean-w0", "eq18-as-printed"):
+        cfg = khulief2007(bit=BitRockConfig(depth_of_cut_m=0.0, wob_law=law))
+        res = simulate(cfg, SimulationOptions(), duration_s=2.0, sample_dt_s=0.1)
+        for name, sig in res.signals.items():
+            assert np.all(np.isfinite(sig)), name
+        np.testing.assert_array_equal(res.signals["rop_m_s"], 0.0)
+        np.testing.assert_allclose(res.signals["wob_n"], 100e3, rtol=1e-12)
 
 
 @pytest.mark.parametrize(
