@@ -19,10 +19,10 @@ before any Numba-decorated module is imported, and falls back in this order:
 5. Nothing writable: drill_env's functions compile without a cache (every new process
    compiles again), with one warning.  Other libraries' Numba functions are not touched.
 
-:func:`install_compile_notice` logs one line (logger ``drill_env``, level INFO) the first
-time a drill_env function actually compiles in a process (a cache miss), so that the
-30 s of a cold first ``reset`` are not silent for whoever enables logging; the command
-line prints it on stderr.
+:func:`install_compile_notice` says once per process, the first time a drill_env function
+actually compiles (a cache miss), that it is compiling: a :class:`CompileNotice` warning
+(and an INFO record on the ``drill_env`` logger), so that the 30 s of a cold first
+``reset`` are not silent; the command line prints it on stderr instead.
 """
 
 from __future__ import annotations
@@ -48,6 +48,12 @@ logger = logging.getLogger("drill_env")
 
 class NumbaCacheWarning(UserWarning):
     """drill_env could not use a persistent Numba cache in the usual places."""
+
+
+class CompileNotice(UserWarning):
+    """drill_env's kernels are being compiled (a cold Numba cache: the first use after
+    installing or changing the package).  Informational; silence it with
+    ``warnings.filterwarnings("ignore", category=CompileNotice)``."""
 
 
 @dataclass(frozen=True)
@@ -215,38 +221,50 @@ def restore_caching() -> None:
 
 
 _notice_installed = False
-_notice_given = False
 COMPILE_NOTICE = ("drill_env: compiling the numerical kernels (first use after installing or changing the "
                   "package; about 30 s, then cached)")
 
 
-def install_compile_notice(callback=None, module_prefix: str = "drill_env") -> None:
-    """Once per process, the first time a ``module_prefix`` Numba function compiles (a
-    cache miss, not a cache load), log :data:`COMPILE_NOTICE` at INFO on the ``drill_env``
-    logger, or call ``callback(message)`` instead.  Uses Numba's event API
-    (``numba:compile``); imports Numba."""
+def compile_listener(callback, module_prefix: str = "drill_env"):
+    """A Numba event listener (``numba:compile``) that calls ``callback(COMPILE_NOTICE)``
+    the first time a function of a ``module_prefix`` module compiles (a cache miss: a
+    cache load emits no compile event), and never again; its ``given`` attribute says
+    whether it has.  Imports Numba."""
+    from numba.core import event
+
+    class _Listener(event.Listener):
+        given = False
+
+        def on_start(self, ev):
+            if self.given:
+                return
+            dispatcher = (ev.data or {}).get("dispatcher")
+            if dispatcher is not None and _is_ours(getattr(dispatcher, "py_func", None), module_prefix):
+                self.given = True
+                callback(COMPILE_NOTICE)
+
+        def on_end(self, ev):
+            pass
+
+    return _Listener()
+
+
+def _warn_compiling(message: str) -> None:
+    logger.info(message)
+    warnings.warn(message, CompileNotice, stacklevel=2)
+
+
+def install_compile_notice(callback=None) -> None:
+    """Once per process: the first time a drill_env Numba function compiles, issue
+    :data:`COMPILE_NOTICE` as a :class:`CompileNotice` warning (and an INFO record on the
+    ``drill_env`` logger), or call ``callback(message)`` instead (the callback of the
+    first call is kept; the command line prints on stderr).  Imports Numba."""
     global _notice_installed
     if _notice_installed:
         return
     from numba.core import event
 
-    class _Listener(event.Listener):
-        def on_start(self, ev):
-            global _notice_given
-            if _notice_given:
-                return
-            dispatcher = (ev.data or {}).get("dispatcher")
-            if dispatcher is not None and _is_ours(getattr(dispatcher, "py_func", None), module_prefix):
-                _notice_given = True
-                if callback is not None:
-                    callback(COMPILE_NOTICE)
-                else:
-                    logger.info(COMPILE_NOTICE)
-
-        def on_end(self, ev):
-            pass
-
-    event.register("numba:compile", _Listener())
+    event.register("numba:compile", compile_listener(callback if callback is not None else _warn_compiling))
     _notice_installed = True
 
 

@@ -132,6 +132,52 @@ def test_disable_caching_compiles_our_functions_without_a_cache(tmp_path, monkey
         sys.modules.pop("nc_probe_mod", None)
 
 
+def test_compile_notice_once_on_a_cache_miss_only(tmp_path, monkeypatch):
+    from numba.core import event
+
+    src = tmp_path / "nc_notice_mod.py"
+    src.write_text(textwrap.dedent("""
+        from numba import njit
+
+        @njit(cache=True)
+        def one(x):
+            return x + 1
+
+        @njit(cache=True)
+        def two(x):
+            return x + 2
+    """))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    heard = []
+    listener = nc.compile_listener(heard.append, module_prefix="nc_notice_mod")
+    try:
+        with event.install_listener("numba:compile", listener):
+            import nc_notice_mod
+
+            assert nc_notice_mod.one(1) == 2 and nc_notice_mod.two(1) == 3
+        assert heard == [nc.COMPILE_NOTICE]  # two compiles, one notice
+        # a fresh process-like load from the cache: no compile event, no notice
+        sys.modules.pop("nc_notice_mod")
+        again = []
+        with event.install_listener("numba:compile", nc.compile_listener(again.append, "nc_notice_mod")):
+            import nc_notice_mod
+
+            assert nc_notice_mod.one(1) == 2
+        assert again == []
+    finally:
+        sys.modules.pop("nc_notice_mod", None)
+
+
+def test_compile_notice_ignores_other_modules(tmp_path, monkeypatch):
+    from numba import njit
+    from numba.core import event
+
+    heard = []
+    with event.install_listener("numba:compile", nc.compile_listener(heard.append, "drill_env_no_such_module")):
+        assert njit(lambda x: x * 3)(2) == 6
+    assert heard == []
+
+
 # ---------------------------------------------------- a real read-only install (subprocess)
 def _read_only_runner():
     """argv prefix that runs a command unable to write to read-only folders: as root,
