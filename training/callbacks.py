@@ -7,8 +7,9 @@
 * :class:`ProgressReport` draws one progress bar whose total is the number of env steps
   that will actually run (SB3 runs whole rollouts: ``n_timesteps`` rounded up to a multiple
   of ``n_steps * n_envs`` for PPO, of ``train_freq * n_envs`` for the off-policy algorithms)
-  and prints a compact line every tenth of the run: steps, steps/s, mean episode return,
-  mean stick-slip severity (SSI) since the last line, last evaluation return.
+  and prints a compact line every tenth of the run: steps, steps/s since the start, mean
+  return of the last 100 episodes, mean stick-slip severity (SSI) of the steps since the last
+  line, last evaluation return.
 * :class:`SaveVecNormalize` saves the training env's VecNormalize statistics (used as
   ``EvalCallback(callback_on_new_best=...)``: ``best_vecnormalize.pkl`` beside
   ``best_model.zip``).
@@ -148,7 +149,7 @@ class ProgressReport(BaseCallback):
     def _line(self) -> None:
         now = time.perf_counter()
         steps = self.model.num_timesteps
-        rate = (steps - self._steps_last) / max(now - self._t_last, 1e-9)
+        rate = (steps - self._start_steps) / max(now - self._t0, 1e-9)  # since the start
         self._t_last, self._steps_last = now, steps
         buffer = self.model.ep_info_buffer
         ret = sum(e["r"] for e in buffer) / len(buffer) if buffer else None

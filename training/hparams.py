@@ -177,6 +177,8 @@ def _to_yaml_safe(value):
         return [_to_yaml_safe(v) for v in value]
     if isinstance(value, _Symbol):
         return str(value)
+    if isinstance(value, type) and value.__module__.startswith("torch.nn"):
+        return f"nn.{value.__name__}"
     if isinstance(value, (bool, int, float, str)) or value is None:
         return value
     return repr(value)

@@ -111,7 +111,7 @@ def run_seeds(algo: str, env_id: str, n_seeds: int, first_seed: int = 0, storage
         except BaseException:
             study.tell(trial, state=TrialState.FAIL)
             raise
-        trial.set_user_attr("run_dir", str(run))
+        trial.set_user_attr("run_dir", str(Path(run).resolve()))
         value = _run_value(run)
         study.tell(trial, value if math.isfinite(value) else None,
                    state=TrialState.COMPLETE if math.isfinite(value) else TrialState.FAIL)

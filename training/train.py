@@ -98,7 +98,8 @@ def algo_class(algo: str):
     try:
         return getattr(importlib.import_module(module), cls)
     except ImportError:
-        raise ValueError(f"algorithm {algo!r} needs {module.replace('_', '-')} (pip install {module.replace('_', '-')}); "
+        package = module.replace("_", "-")
+        raise ValueError(f"algorithm {algo!r} needs {package} (pip install {package}); "
                          f"available here: {', '.join(available_algos())}") from None
 
 
@@ -351,6 +352,8 @@ def train(algo: str, env_id: str, n_timesteps: int | None = None, n_envs: int | 
             model.env.close()
         shutil.rmtree(run_dir, ignore_errors=True)
         raise
+    if manager.trial_hyperparams:  # the Optuna trial's hyperparameters over the entry's
+        config["hyperparams"].update(_to_yaml_safe(manager.trial_hyperparams))
     _write_config(run_dir, config)
     model.set_logger(configure(str(run_dir), (["stdout"] if verbose >= 2 else []) + ["csv", "tensorboard"]))
     info = next(c for c in manager.callbacks if isinstance(c, EnvInfoLogger))

@@ -101,12 +101,15 @@ class DrillExperimentManager(ExperimentManager):
         if self.run_dir is not None:
             self.save_path = self.params_path = str(self.run_dir)
         self.eval_callback = None
+        self.trial_hyperparams: dict = {}
 
     # -- hyperparameters: parsed by training.train; an Optuna trial's on top (--trial-id)
     def read_hyperparameters(self):
         hyperparams = dict(self._entry)
+        self.trial_hyperparams = {}
         if self.storage and self.study_name and self.trial_id is not None:
-            hyperparams.update(self.load_trial(self.storage, self.study_name, self.trial_id))
+            self.trial_hyperparams = self.load_trial(self.storage, self.study_name, self.trial_id)
+            hyperparams.update(self.trial_hyperparams)
         return hyperparams, OrderedDict(sorted(hyperparams.items()))
 
     def create_log_folder(self):  # the run folder exists already (training.train made it)
