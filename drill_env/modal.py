@@ -8,7 +8,10 @@
 
   (the paper's eq. 23 is garbled; this is the standard form, REFERENCE.md).  A is not
   symmetric because G is skew, so left and right eigenvectors differ.
-* :func:`campbell` - complex-mode frequencies over a range of spin speeds.
+* :func:`campbell` - complex-mode frequencies over a range of spin speeds;
+  :func:`campbell_branches` - the same as tracked forward/backward whirl branches (from the
+  bending planes alone, which is all that depends on the spin) with the crossings of an
+  excitation line (1x spin by default).
 * :class:`RealModalBasis`, :class:`ComplexModalBasis` - reduced-order bases with their
   projection operators.
 
@@ -361,6 +364,197 @@ def campbell(model: DrillStringModel, speeds_rad_s, count: int = 10) -> Campbell
         kinds.append(cm.kinds[:m])
         whirl.append(cm.whirl[:m])
     return CampbellDiagram(speeds, freqs, kinds, whirl)
+
+
+# ------------------------------------------------------- Campbell branches
+LATERAL_DOFS = ("v", "w", "theta_y", "theta_z")
+
+
+@dataclass
+class CampbellBranch:
+    """One curve of a Campbell diagram: frequency (Hz) against spin speed.
+
+    kind : "lateral", "torsional" or "axial"; whirl : "forward", "backward" or None.
+    rank : position of the branch among those of its kind and whirl, 0 = lowest.
+    frequencies_hz : (s,) at the diagram's speeds (NaN where the branch has no root).
+    """
+
+    kind: str
+    whirl: str | None
+    rank: int
+    frequencies_hz: np.ndarray
+
+    @property
+    def label(self) -> str:
+        return f"{self.kind} {self.whirl or ''} {self.rank + 1}".replace("  ", " ")
+
+
+@dataclass
+class CampbellCrossing:
+    """Where the ``order`` x spin line meets a branch: f(Omega) = order Omega / (2 pi)."""
+
+    speed_rad_s: float
+    frequency_hz: float
+    branch: int
+    kind: str
+    whirl: str | None
+    order: float
+
+    @property
+    def speed_rpm(self) -> float:
+        return self.speed_rad_s * 60.0 / (2 * np.pi)
+
+
+@dataclass
+class CampbellBranches:
+    """Campbell diagram as branches, with the excitation line's crossings.
+
+    speeds_rad_s : (s,); branches : lateral (forward and backward whirl, tracked by rank
+    within each whirl direction) then torsional and axial (speed-independent: the gyroscopic
+    matrix couples only the bending planes); buckled_growth_rates_1_s : (s, b) growth rates
+    (1/s) of the buckled (real, growing) lateral roots at each speed; crossings : sorted by
+    speed; order : the excitation line's multiple of the spin (1 = 1x).
+    """
+
+    speeds_rad_s: np.ndarray
+    branches: list[CampbellBranch]
+    buckled_growth_rates_1_s: np.ndarray
+    crossings: list[CampbellCrossing]
+    order: float
+
+    @property
+    def speeds_rpm(self) -> np.ndarray:
+        return self.speeds_rad_s * 60.0 / (2 * np.pi)
+
+
+def _lateral_block(model: DrillStringModel):
+    lat = np.flatnonzero(np.isin(model.free_dof_names, LATERAL_DOFS))
+    M = model.M.toarray()[np.ix_(lat, lat)]
+    K = model.K.toarray()[np.ix_(lat, lat)]
+    G = model.G.toarray()[np.ix_(lat, lat)]
+    names = model.free_dof_names[lat]
+    nodes = model.free_dof_nodes[lat]
+    iv = {int(n): i for i, (n, nm) in enumerate(zip(nodes, names)) if nm == "v"}
+    iw = {int(n): i for i, (n, nm) in enumerate(zip(nodes, names)) if nm == "w"}
+    both = sorted(set(iv) & set(iw))
+    rigid = rigid_body_motions(model)
+    n_rigid = int(np.sum(np.abs(rigid[lat]).max(axis=0) > 0)) if rigid.size else 0
+    return M, K, G, np.array([iv[k] for k in both], dtype=int), np.array([iw[k] for k in both], dtype=int), n_rigid
+
+
+def lateral_roots(model: DrillStringModel, spin_rad_s: float, _block=None):
+    """Roots of the bending planes at spin ``spin_rad_s`` (rad/s).
+
+    The gyroscopic matrix couples only v/w bending, and the linear M, K, G do not couple
+    bending with axial or torsional motion, so the lateral block alone gives the speed-
+    dependent part of the spectrum.  Returns (forward_hz, backward_hz, growth_1_s): the
+    sorted frequencies (Hz) of the oscillating roots whirling forward and backward (at zero
+    spin each degenerate v/w pair is split between the two), and the growth rates (1/s)
+    of the growing (buckled) roots, fastest first.
+    """
+    spin = float(spin_rad_s)
+    M, K, G, iv, iw, n_rigid = _lateral_block(model) if _block is None else _block
+    n = M.shape[0]
+    if n == 0:
+        return np.zeros(0), np.zeros(0), np.zeros(0)
+    minv = np.linalg.inv(M)
+    a = np.block([[np.zeros((n, n)), np.eye(n)], [-minv @ K, -spin * (minv @ G)]])
+    lam, vec = np.linalg.eig(a)
+    order = np.argsort(np.abs(lam), kind="stable")
+    lam, vec = lam[order[2 * n_rigid:]], vec[:, order[2 * n_rigid:]]
+    scale = float(np.max(np.abs(lam))) if lam.size else 1.0
+    growing = lam.real > 1e-8 * scale
+    growth = np.sort(lam.real[growing])[::-1]
+    osc = (np.abs(lam.real) <= 1e-8 * scale) & (lam.imag > 1e-9 * scale)
+    freqs = lam.imag[osc] / (2 * np.pi)
+    if spin == 0.0 or iv.size == 0:
+        f = np.sort(freqs)
+        return f[1::2], f[0::2], growth
+    v_hat, w_hat = vec[:n][iv][:, osc], vec[:n][iw][:, osc]
+    fwd = np.sum(np.abs(v_hat + 1j * w_hat) ** 2, axis=0) > np.sum(np.abs(v_hat - 1j * w_hat) ** 2, axis=0)
+    return np.sort(freqs[fwd]), np.sort(freqs[~fwd]), growth
+
+
+def campbell_branches(model: DrillStringModel, speeds_rad_s, max_frequency_hz: float | None = None,
+                      order: float = 1.0, refine: bool = True) -> CampbellBranches:
+    """Campbell diagram as tracked branches with the ``order`` x spin line's crossings.
+
+    Parameters
+    ----------
+    model : DrillStringModel
+    speeds_rad_s : array
+        Spin speeds (rad/s), finite, >= 0, increasing.
+    max_frequency_hz : float, optional
+        Keep the branches that come below this frequency (Hz) somewhere in the range;
+        default 1.2 x the excitation frequency at the top speed (at least the lowest 10
+        lateral roots are kept).
+    order : float
+        Multiple of the spin frequency of the excitation line (1: imbalance, 1x), > 0.
+    refine : bool
+        Refine each crossing from the grid's linear interpolation by the fixed-point
+        iteration Omega <- 2 pi f(Omega) / order on the exact roots at Omega (it converges
+        at once: 2 pi |df/dOmega| / order << 1 for the gyroscopic split), to 1e-10 relative.
+    """
+    speeds = np.asarray(speeds_rad_s, dtype=float)
+    if speeds.ndim != 1 or speeds.size == 0 or not np.all(np.isfinite(speeds)) or np.any(speeds < 0):
+        raise ValueError("speeds_rad_s must be a non-empty 1-D array of finite speeds >= 0 (rad/s)")
+    if np.any(np.diff(speeds) <= 0):
+        raise ValueError("speeds_rad_s must be strictly increasing")
+    order = float(order)
+    if not (np.isfinite(order) and order > 0):
+        raise ValueError(f"order must be a finite number > 0, got {order!r}")
+    if max_frequency_hz is None:
+        max_frequency_hz = 1.2 * order * float(speeds[-1]) / (2 * np.pi)
+    max_frequency_hz = float(max_frequency_hz)
+    if not (np.isfinite(max_frequency_hz) and max_frequency_hz >= 0):
+        raise ValueError(f"max_frequency_hz must be a finite frequency >= 0 (Hz), got {max_frequency_hz!r}")
+    block = _lateral_block(model)
+    roots = [lateral_roots(model, s, block) for s in speeds]
+
+    def table(index: int) -> np.ndarray:
+        width = max(len(r[index]) for r in roots)
+        out = np.full((speeds.size, width), np.nan)
+        for i, r in enumerate(roots):
+            out[i, : len(r[index])] = r[index]
+        return out
+
+    fwd, bwd, growth = table(0), table(1), table(2)
+    lowest = np.sort(np.concatenate([fwd[0], bwd[0]]))
+    limit = max(max_frequency_hz, float(lowest[min(9, lowest.size - 1)]) if lowest.size else 0.0)
+    branches: list[CampbellBranch] = []
+    for whirl, tab in (("forward", fwd), ("backward", bwd)):
+        for k in range(tab.shape[1]):
+            if np.nanmin(tab[:, k]) <= limit:
+                branches.append(CampbellBranch("lateral", whirl, k, tab[:, k]))
+    rm = real_modes(model)
+    for kind in ("torsional", "axial"):
+        f = rm.frequencies_hz[np.array(rm.kinds) == kind]
+        for k, fk in enumerate(f[f <= limit]):
+            branches.append(CampbellBranch(kind, None, k, np.full(speeds.size, fk)))
+
+    crossings: list[CampbellCrossing] = []
+    line = order * speeds / (2 * np.pi)
+    for j, br in enumerate(branches):
+        if br.kind != "lateral":
+            continue
+        g = br.frequencies_hz - line
+        for i in np.flatnonzero((g[:-1] > 0) & (g[1:] <= 0) & np.isfinite(g[:-1]) & np.isfinite(g[1:])):
+            s = speeds[i] + (speeds[i + 1] - speeds[i]) * g[i] / (g[i] - g[i + 1])
+            f = order * s / (2 * np.pi)
+            if refine:
+                for _ in range(20):
+                    r = lateral_roots(model, s, block)[0 if br.whirl == "forward" else 1]
+                    if br.rank >= r.size:
+                        break
+                    f = float(r[br.rank])
+                    s_new = 2 * np.pi * f / order
+                    done = abs(s_new - s) <= 1e-10 * max(s, 1e-12)
+                    s = s_new
+                    if done:
+                        break
+            crossings.append(CampbellCrossing(float(s), float(f), j, br.kind, br.whirl, order))
+    crossings.sort(key=lambda c: c.speed_rad_s)
+    return CampbellBranches(speeds, branches, growth, crossings, order)
 
 
 # ---------------------------------------------------------------- reduction
