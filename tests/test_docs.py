@@ -146,14 +146,15 @@ def split_commands(code: str) -> list[list[str]]:
 class Program:
     """How a command line maps to a Python entry: ``module`` (run as ``python -m``) or
     ``script`` (a path), with the arguments it receives; ``tool``: a foreign program
-    checked against its ``--help``."""
-    kind: str  # "module", "script" or "tool"
+    checked against its ``--help``; ``shell``: a shell utility, not checked."""
+    kind: str  # "module", "script", "tool" or "shell"
     target: str
     argv: tuple[str, ...]
     help_cmd: tuple[str, ...] = ()
 
 
 FOREIGN_MODULES = {"pip", "pytest"}
+SHELL_UTILITIES = {"cd", "export", "mkdir", "ls", "cat", "echo", "rm", "cp", "mv", "head", "tail", "wc"}
 
 
 def program_of(argv: list[str], where: str) -> Program:
@@ -163,6 +164,8 @@ def program_of(argv: list[str], where: str) -> Program:
     if not words:
         raise AssertionError(f"{where}: empty command {argv!r}")
     exe, rest = words[0], words[1:]
+    if exe in SHELL_UTILITIES:
+        return Program("shell", exe, tuple(rest))
     if exe in {"python", "python3"}:
         if rest[:1] == ["-m"] and len(rest) >= 2:
             module, args = rest[1], rest[2:]
@@ -225,8 +228,9 @@ def _intercept(self, args=None, namespace=None, known=False):
         with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
             (_orig_parse_known if known else _orig_parse_args)(self, args, namespace)
         _state["ok"], _state["error"] = True, ""
-    except SystemExit as exc:
-        _state["ok"], _state["error"] = False, err.getvalue().strip() or f"exit {exc.code}"
+    except SystemExit as exc:  # an argparse error (status 2), or --help / --version (0)
+        ok = exc.code in (0, None)
+        _state["ok"], _state["error"] = ok, "" if ok else err.getvalue().strip() or f"exit {exc.code}"
     finally:
         _state["inside"] = False
     raise _Stop
@@ -331,7 +335,8 @@ def test_split_commands():
 
 SELF_CHECK = [Program("module", "drill_env", ("modes", "--no-such-flag")),
               Program("module", "drill_env", ("simulate", "--order", "sideways")),
-              Program("module", "drill_env", ("modes", "--count", "3"))]
+              Program("module", "drill_env", ("modes", "--count", "3")),
+              Program("module", "drill_env", ("simulate", "--help"))]
 
 
 @functools.cache
@@ -342,6 +347,8 @@ def _checked_commands():
     for b in SHELL_BLOCKS:
         for argv in split_commands(b.code):
             prog = program_of(argv, b.where)
+            if prog.kind == "shell":
+                continue  # cd, mkdir, ...: nothing of this project to check
             if prog.kind == "tool":
                 tools.setdefault(prog.help_cmd, []).append((b.where, argv, _options_used(prog.argv)))
             else:
@@ -371,6 +378,7 @@ def test_parse_runner_rejects_a_wrong_flag():
     assert not bad[0]["ok"] and "--no-such-flag" in bad[0]["error"]
     assert not bad[1]["ok"] and "sideways" in bad[1]["error"]
     assert bad[2]["ok"] and "--spin-rpm" in bad[2]["options"]
+    assert bad[3]["ok"] and "--duration-s" in bad[3]["options"] and "--spin-rpm" not in bad[3]["options"]
 
 
 def test_shell_commands_parse():
