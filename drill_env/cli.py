@@ -67,6 +67,7 @@ MAX_VELOCITY_M_S = 100.0
 MAX_FORCE_N = 1e7
 DEFAULT_FULL_WALL_BUDGET_S = 600.0
 CAMPBELL_MAX_RPM = 300.0
+CAMPBELL_SPEEDS = 16  # speeds of the Campbell diagram (a complex eigen-solve each)
 
 
 class CliError(Exception):
@@ -423,7 +424,8 @@ def run_modes(args, out=None) -> int:
             plot_mode_shapes(model, result.shapes, result.frequencies_hz, result.kinds, args.plot, n_show)
         written.append(args.plot)
         top_rpm = args.campbell_max_rpm if args.campbell_max_rpm is not None else max(CAMPBELL_MAX_RPM, args.spin_rpm)
-        camp = campbell(model, np.linspace(0.0, top_rpm * RPM_TO_RAD_S, 31), count=min(max(args.count, 10), 16))
+        camp = campbell(model, np.linspace(0.0, top_rpm * RPM_TO_RAD_S, CAMPBELL_SPEEDS),
+                        count=min(max(args.count, 10), 16))
         camp_path = _plot_stem(args.plot) + "_campbell.png"
         plot_campbell(camp, camp_path)
         written.append(camp_path)

@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from drill_env.cli import main
@@ -131,14 +132,6 @@ def test_text_table_lists_the_modes():
     assert sum(1 for line in text.splitlines() if line.strip()[:1].isdigit()) == 4
 
 
-def test_plot_writes_png_files(tmp_path):
-    target = tmp_path / "modes.png"
-    code, _ = run_cli(["modes", "--count", "4", "--spin-rpm", "60", "--plot", str(target)])
-    assert code == 0
-    for path in (target, tmp_path / "modes_campbell.png"):
-        assert path.exists() and path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-
-
 def test_module_entry_point_and_console_script():
     cmd = [sys.executable, "-m", "drill_env", "modes", "--json", "--count", "2"]
     done = subprocess.run(cmd, capture_output=True, text=True, check=True)
@@ -173,3 +166,89 @@ def test_package_layout_is_importable():
 
     assert drill_env.__version__
     assert agents.__doc__ and training.__doc__
+
+
+# ------------------------------------------------ every input: one line, flag and range
+def run_cli_err(argv, capsys):
+    """(exit status, stdout, stderr lines) of an in-process run."""
+    code, out = run_cli(argv)
+    return code, out, capsys.readouterr().err.strip().splitlines()
+
+
+@pytest.mark.parametrize(
+    "argv, needles",
+    [
+        (["modes", "--spin-rpm", "1e300"], ["--spin-rpm", "[0, 1000]"]),
+        (["modes", "--elements-pipe", "3000"], ["--elements-pipe", "[1, 80]"]),
+        (["modes", "--elements-collar", "0"], ["--elements-collar", "[1, 20]"]),
+        (["modes", "--count", "-1"], ["--count"]),
+        (["modes", "--wob-kn", "2000"], ["--wob-kn", "kN"]),  # above the string's weight
+        (["modes", "--stabilizer-m", "5000"], ["--stabilizer-m", "(0, 1200)"]),
+        (["modes", "--bit-lateral", "glued"], ["--bit-lateral", "glued"]),
+        (["modes", "--frobnicate"], ["unrecognized arguments", "--frobnicate"]),
+        (["frobnicate"], ["COMMAND", "frobnicate"]),
+    ],
+)
+def test_every_rejection_is_one_line_naming_the_flag(argv, needles, capsys):
+    code, out, err = run_cli_err(argv, capsys)
+    assert code == 2 and out == ""
+    assert len(err) == 1, err  # no usage block, no traceback
+    # argparse's top-level parser reports unknown commands and unrecognised arguments
+    prog = "drill-env" if argv[0].startswith("frob") or "--frobnicate" in argv else f"drill-env {argv[0]}"
+    assert err[0].startswith(f"{prog}: error: ")
+    for needle in needles:
+        assert needle in err[0], (needle, err[0])
+
+
+def test_wob_above_the_string_weight_is_refused_with_the_weight(capsys):
+    code, _, err = run_cli_err(["modes", "--wob-kn", "2000"], capsys)
+    assert code == 2
+    # the range's top is the string's weight (hook load = weight - WOB >= 0), computed here
+    a_pipe = math.pi / 4 * (0.127**2 - 0.095**2)
+    a_collar = math.pi / 4 * (0.2286**2 - 0.0762**2)
+    weight_kn = 7850 * 9.80665 * (a_pipe * 1000 + a_collar * 200) / 1e3
+    assert f"[0, {weight_kn:.1f}] kN" in err[0]
+
+
+def test_help_stays_complete(capsys):
+    code, out = run_cli(["modes", "--help"])
+    assert code == 0
+    assert "usage:" in out and "--spin-rpm" in out and "[0, 1000]" in out
+
+
+def test_version_is_the_installed_one():
+    from importlib.metadata import version
+
+    code, out = run_cli(["--version"])
+    assert code == 0
+    assert out.strip() == f"drill-env {version('drill_env')}"
+    done = subprocess.run([sys.executable, "-m", "drill_env", "--version"], capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == out.strip()
+
+
+def test_modes_plot_announces_both_files_and_spans_0_to_300_rpm(tmp_path, monkeypatch):
+    import drill_env.cli as cli
+
+    speeds = []
+    real = cli.campbell
+
+    def spy(model, speeds_rad_s, count=10):
+        speeds.append(np.asarray(speeds_rad_s))
+        return real(model, speeds_rad_s[[0, -1]], 4)  # two speeds, four modes: the plot, not the study
+
+    monkeypatch.setattr(cli, "campbell", spy)
+    target = tmp_path / "m.png"
+    code, text = run_cli(["modes", "--count", "3", "--plot", str(target)])
+    assert code == 0
+    wrote = [line for line in text.splitlines() if line.startswith("wrote ")]
+    assert wrote == [f"wrote {target}", f"wrote {tmp_path / 'm_campbell.png'}"]
+    for line in wrote:
+        assert Path(line[6:]).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    rpm = speeds[0] * 60 / (2 * math.pi)
+    assert rpm[0] == 0.0 and rpm[-1] == pytest.approx(300.0)
+    # a higher spin widens the axis; --json lists the files instead of announcing them
+    code, text = run_cli(["modes", "--json", "--count", "3", "--spin-rpm", "400", "--plot", str(target)])
+    assert code == 0
+    report = json.loads(text)
+    assert report["files_written"] == [str(target), str(tmp_path / "m_campbell.png")]
+    assert speeds[1][-1] * 60 / (2 * math.pi) == pytest.approx(400.0)

@@ -239,3 +239,207 @@ def test_bad_input_exits_2_with_a_one_line_error(argv, needle, capsys, tmp_path,
     if "usage:" not in err:
         assert len(lines) == 1
     assert list(tmp_path.iterdir()) == []  # nothing written
+
+
+# ----------------------------------------------- every input: one line, flag and range
+@pytest.mark.parametrize(
+    "argv, needles, absent",
+    [
+        (["simulate", "--duration-s", "1e12"], ["--duration-s", "[0.1, 3600]"], []),
+        (["simulate", "--duration-s", "1e-9"], ["--duration-s", "[0.1, 3600]"], ["sample_dt_s"]),
+        (["simulate", "--order", "full", "--duration-s", "1000"], ["--duration-s", "600", "--order full"], []),
+        (["simulate", "--wob-kn", "1e6"], ["--wob-kn", "[0, 5000]"], []),
+        (["simulate", "--wob-kn", "1200", "--duration-s", "1"], ["--wob-kn", "kN"], []),
+        (["simulate", "--sim-dt-s", "0"], ["--sim-dt-s", "(0, 0.1]"], []),
+        (["simulate", "--sim-dt-s", "0.2"], ["--sim-dt-s", "(0, 0.1]"], []),
+        (["simulate", "--rpm", "1e300"], ["--rpm", "[0, 1000]"], []),
+        (["simulate", "--modes", "1000"], ["--modes", "[1, 100]"], []),
+        (["response", "--case", "initial-velocity", "--node", "10", "--amplitude", "1", "--duration-s", "1e12"],
+         ["--duration-s", "[0.1, 600]"], []),
+        (["response", "--case", "initial-velocity", "--node", "1", "--amplitude", "1"],
+         ["--node 1", "free nodes: 2-24"], ["node 0"]),
+        (["response", "--case", "initial-velocity", "--node", "0", "--amplitude", "1"], ["--node", "[1, 25]"], []),
+        (["response", "--case", "initial-velocity", "--node", "10", "--amplitude", "1e3"], ["--amplitude", "100"], []),
+        (["response", "--case", "initial-displacement", "--node", "10", "--amplitude", "0.1"],
+         ["--amplitude", "borehole wall", "0.0921"], []),
+        (["response", "--case", "initial-velocity", "--node", "10"], ["--amplitude", "required"], []),
+    ],
+)
+def test_cli_rejections_name_the_flag_and_range(argv, needles, absent, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out = run_cli(argv)
+    assert code == 2 and out == ""
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert err[0].startswith(f"drill-env {argv[0]}: error: ")
+    for needle in needles:
+        assert needle in err[0], (needle, err[0])
+    for word in absent:
+        assert word not in err[0]
+
+
+# ------------------------------------------------------------- --sim-dt-s and timing
+def test_sim_dt_reaches_the_options_and_timing_is_reported_apart(monkeypatch, tmp_path):
+    import drill_env.simulation as simulation
+
+    seen = []
+    real = simulation.simulate
+
+    def spy(config, options=None, **kwargs):
+        seen.append(options)
+        return real(config, options, **kwargs)
+
+    monkeypatch.setattr(simulation, "simulate", spy)
+    code, text = run_cli(["simulate", "--json", "--duration-s", "1", "--sim-dt-s", "0.005"])
+    assert code == 0
+    assert seen[0].sim_dt_s == 0.005
+    report = strict_json(text)
+    for key in ("wall_time_s", "setup_time_s", "compile_time_s"):
+        assert report[key] >= 0, key
+    # the real-time factor is the run's alone: compile and set-up are reported apart
+    assert report["realtime_factor"] == pytest.approx(report["duration_s"] / report["wall_time_s"], rel=1e-9)
+    code, text = run_cli(["simulate", "--duration-s", "1"])
+    assert code == 0 and "compilation" in text.splitlines()[0] and "set-up" in text.splitlines()[0]
+
+
+def test_warm_up_leaves_the_run_unchanged():
+    """The compiling warm-up call runs on a copy: the recorded run is the plain run."""
+    from drill_env import khulief2007
+    from drill_env.dynamics import StringDynamics, SimulationOptions
+    from drill_env.reduced import ReducedOrderSimulator
+    from drill_env.simulation import simulate
+
+    cfg, opts = khulief2007(), SimulationOptions()
+    result = simulate(cfg, opts, duration_s=2.0)
+    sim = ReducedOrderSimulator(StringDynamics(cfg, opts))
+    every = max(1, int(round(0.01 / sim.dt_s)))
+    state = sim.initial_state()
+    rec, _ = sim.run(state, int(round(2.0 / sim.dt_s)), sim.dynamics.frame_speed_rad_s, sim.dynamics.static_wob_n,
+                     record_every=every)
+    np.testing.assert_array_equal(result.signals["bit_speed_rad_s"], rec[:, 0, SIGNALS.index("bit_speed_rad_s")])
+
+
+# ------------------------------------------------------------------- divergence
+def _signals(n, **changes):
+    base = {"max_lateral_m": np.full(n, 1e-3), "bit_speed_rad_s": np.full(n, 11.5), "wob_n": np.full(n, 1e5)}
+    base.update(changes)
+    return base
+
+
+def test_divergence_is_classified_by_the_first_bound_crossed():
+    from drill_env.simulation import (DIVERGENCE_BIT_SPEED_RAD_S, DIVERGENCE_LATERAL_M, DIVERGENCE_WOB_FACTOR,
+                                      classify_divergence)
+
+    t = np.array([0.0, 0.1, 0.2, 0.3, 0.4, 0.5])
+    w0 = 1e5
+    assert classify_divergence(t, _signals(6), w0) == (None, None)
+    lat = np.array([1e-3, 0.1, 0.5, 2.0 * DIVERGENCE_LATERAL_M, np.nan, np.nan])
+    speed = np.array([11.5, 11.5, 11.5, 11.5, 2.0 * DIVERGENCE_BIT_SPEED_RAD_S, np.nan])
+    assert classify_divergence(t, _signals(6, max_lateral_m=lat, bit_speed_rad_s=speed), w0) == ("lateral", 0.3)
+    speed = np.array([11.5, 50.0, 2.0 * DIVERGENCE_BIT_SPEED_RAD_S, np.nan, np.nan, np.nan])
+    lat = np.array([1e-3, 1e-3, 1e-3, np.nan, np.nan, np.nan])
+    assert classify_divergence(t, _signals(6, max_lateral_m=lat, bit_speed_rad_s=speed), w0) == ("torsional", 0.2)
+    wob = np.array([w0, w0, w0 + 2 * DIVERGENCE_WOB_FACTOR * w0, 0, 0, 0])
+    assert classify_divergence(t, _signals(6, wob_n=wob), w0) == ("axial", 0.2)
+    # everything non-finite at once: the kind nearest its bound one sample before
+    nan3 = np.array([1.0, 1.0, 1.0, np.nan, np.nan, np.nan])
+    ks = classify_divergence(t, _signals(6, max_lateral_m=nan3 * np.array([1e-3, 1e-3, 1e-3, 1, 1, 1]),
+                                         bit_speed_rad_s=nan3 * np.array([11.5, 300.0, 600.0, 1, 1, 1]),
+                                         wob_n=nan3 * w0), w0)
+    assert ks == ("torsional", 0.3)  # 600 rad/s is 60 % of its bound, 1 mm is 0.1 % of its own
+    # non-finite within the first step: nothing grew yet
+    nan1 = np.array([1.0] + [np.nan] * 5)
+    assert classify_divergence(t, _signals(6, max_lateral_m=nan1 * 1e-3, bit_speed_rad_s=nan1 * 11.5,
+                                           wob_n=nan1 * w0), w0) == ("numerical", 0.1)
+
+
+@pytest.mark.slow
+def test_heavy_wob_diverges_laterally_and_says_so():
+    """(slow: about 90 modes are buckled at 900 kN, and the reduced model's set-up grows
+    with the basis)"""
+    # 900 kN (below the string's weight, far above the buckling load): the wall's penalty
+    # cannot hold the buckled collar; the run stops and reports a lateral divergence
+    code, text = run_cli(["simulate", "--json", "--wob-kn", "900", "--duration-s", "5"])
+    assert code == 0
+    report = strict_json(text)
+    assert report["diverged"] is True and report["divergence"] == "lateral" and report["lateral_diverged"] is True
+    assert 0 < report["diverged_at_s"] < 5 and report["stop_reason"] == "diverged"
+    assert report["max_lateral_m"] < 1.0  # the samples kept are those before the divergence
+    code, text = run_cli(["simulate", "--wob-kn", "900", "--duration-s", "5"])
+    assert "LATERAL DIVERGENCE" in text
+
+
+# ------------------------------------------------------------------------ response
+def test_response_flags_and_the_buckled_initial_shape(tmp_path):
+    base = ["response", "--case", "initial-displacement", "--node", "10", "--amplitude", "0.1", "--duration-s", "0.5",
+            "--json", "--no-wall"]
+    code, text = run_cli(base)  # 0.1 m exceeds the clearance: fine without the wall
+    assert code == 0
+    buckled = strict_json(text)
+    assert buckled["buckled_modes"] == 2 and buckled["initial_shape"] == "stable-modes"
+    code, text = run_cli(base + ["--wob-kn", "50"])  # below the buckling load
+    assert code == 0
+    stable = strict_json(text)
+    assert stable["buckled_modes"] == 0 and stable["initial_shape"] == "static"
+    assert buckled["probe"]["v"][0] != pytest.approx(stable["probe"]["v"][0], rel=1e-3)  # the WOB changes K
+
+
+def test_stable_static_deflection_is_the_static_one_without_buckling_and_orthogonal_with():
+    from drill_env import BitRockConfig, khulief2007
+    from drill_env.dynamics import StringDynamics, SimulationOptions
+    from drill_env.simulation import stable_static_deflection
+
+    for wob, buckled in ((50e3, False), (100e3, True)):
+        dyn = StringDynamics(khulief2007(bit=BitRockConfig(mean_wob_n=wob)), SimulationOptions(bit_rock=False))
+        f = np.zeros(dyn.model.n_dofs)
+        f[dyn.model.dof_index(9, "v")] = 1.0
+        e = stable_static_deflection(dyn.modes, f)
+        K, M = dyn.model.K.toarray(), dyn.model.M.toarray()
+        kinds = np.array(dyn.modes.kinds)
+        phi = dyn.modes.shapes
+        assert (kinds == "buckled").any() == buckled
+        if not buckled:  # K e = f
+            np.testing.assert_allclose(K @ e, f, atol=1e-9 * np.abs(K @ e).max())
+        else:  # statics holds on every stable mode, and the buckled modes start at rest
+            stable = phi[:, kinds != "buckled"]
+            np.testing.assert_allclose(stable.T @ (K @ e - f), 0.0, atol=1e-9 * np.abs(stable.T @ f).max())
+            assert np.abs(phi[:, kinds == "buckled"].T @ M @ e).max() < 1e-9 * np.abs(phi.T @ M @ e).max()
+
+
+def test_response_stops_at_a_lateral_divergence():
+    # a buckled collar without wall, kicked: it grows until the 1 m guard
+    code, text = run_cli(["response", "--case", "initial-velocity", "--node", "22", "--amplitude", "1",
+                          "--no-wall", "--duration-s", "300", "--json"])
+    assert code == 0
+    report = strict_json(text)
+    assert report["diverged"] is True and report["divergence"] == "lateral"
+    assert 0 < report["diverged_at_s"] < 300
+    assert report["t_s"][-1] < report["diverged_at_s"]
+    assert all(math.isfinite(x) for x in report["probe"]["v"])
+
+
+def test_full_order_budget_and_pieces(tmp_path):
+    """The full order in pieces equals one integration (to its tolerance), and a budget
+    spent after the first piece stops it there."""
+    from drill_env import BoundaryConditions, khulief2007
+    from drill_env.config import WallConfig
+    from drill_env.dynamics import StringDynamics, SimulationOptions
+    from drill_env.full_order import FullOrderSimulator
+    from drill_env.simulation import FULL_ORDER_CHUNK_S, _run_full
+
+    cfg = khulief2007(elements_pipe=4, elements_collar=2, boundary=BoundaryConditions(stabilizer_heights_m=(200.0,)),
+                      wall=WallConfig(enabled=False))
+    opts = SimulationOptions(order="full", coupling=False, rtol=1e-6)  # drilling (bit-rock on), uncoupled: quick
+    sim = FullOrderSimulator(StringDynamics(cfg, opts))
+    omega, w0 = sim.dynamics.frame_speed_rad_s, sim.dynamics.static_wob_n
+    duration = FULL_ORDER_CHUNK_S + 0.2  # two pieces
+    t1, y1, r1 = _run_full(sim, duration, 0.01, omega, w0, None, None)
+    t2, y2, r2 = _run_full(sim, duration, 0.01, omega, w0, None, 1e6)
+    assert r1 is None and r2 is None
+    np.testing.assert_allclose(t2, t1, atol=1e-12)
+    assert t1[-1] == pytest.approx(duration)
+    scale = np.abs(y1).max(axis=0) + 1e-9
+    assert np.max(np.abs(y2 - y1) / scale) < 1e-4  # restarting the adaptive steps: tolerance-level
+    t3, y3, r3 = _run_full(sim, duration, 0.01, omega, w0, None, 1e-9)
+    assert r3 == "wall-clock budget"
+    assert t3[-1] == pytest.approx(FULL_ORDER_CHUNK_S)
