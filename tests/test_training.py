@@ -272,3 +272,83 @@ def test_cli_help_lists_options(capsys):
     for option in ("--algo", "--env", "--n-timesteps", "--n-envs", "--seed", "--hyperparams", "--eval-freq",
                    "--eval-episodes", "--save-freq", "--log-folder", "--no-progress-bar", "--device", "--vec-env"):
         assert option in out
+
+
+# --------------------------------------------------------------------------- output, RL Zoo layer
+def test_planned_timesteps_closed_form():
+    from types import SimpleNamespace
+
+    from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
+
+    from training.callbacks import planned_timesteps
+
+    # the default PPO run: 8 envs x 512 steps per rollout, 600000 asked -> 147 rollouts
+    assert planned_timesteps(SimpleNamespace(n_envs=8, n_steps=512), 600_000) == 147 * 4096 == 602_112
+    assert planned_timesteps(SimpleNamespace(n_envs=8, n_steps=512), 4096) == 4096
+    sac = SimpleNamespace(n_envs=2, train_freq=TrainFreq(3, TrainFrequencyUnit.STEP))
+    assert planned_timesteps(sac, 100) == 17 * 6
+    episodic = SimpleNamespace(n_envs=1, train_freq=TrainFreq(1, TrainFrequencyUnit.EPISODE))
+    assert planned_timesteps(episodic, 100) == 100  # not known in advance
+
+
+def test_quiet_output_and_progress_total(tmp_path, capsys):
+    """verbose=1: a start line, ten compact lines whose total is the steps that run (100 asked,
+    rollouts of 2 x 32 -> 128), a final line, no SB3 tables; verbose=2 adds the tables."""
+    common = dict(n_timesteps=100, n_envs=2, hyperparams={"n_steps": 32, "batch_size": 32, "n_epochs": 1,
+                                                          "policy_kwargs": "dict(net_arch=[8])"},
+                  env_kwargs=SHORT, eval_freq=64, eval_episodes=1, save_freq=0, progress_bar=False)
+    run = tr.train("ppo", ENV_ID, log_folder=tmp_path / "a", verbose=1, **common)
+    out = capsys.readouterr().out.splitlines()
+    assert yaml.safe_load((run / "config.yml").read_text())["result"]["timesteps"] == 128
+    progress = [line for line in out if " steps/s " in line and "SSI" in line]
+    assert 1 <= len(progress) <= 11 and progress[-1].lstrip().startswith("128/128 steps"), out
+    assert all(line.split("/")[1].startswith("128 steps") for line in progress)
+    assert not any(line.startswith("|") for line in out)  # no SB3 table rows
+    assert len(out) <= 14, out
+    tr.train("ppo", ENV_ID, log_folder=tmp_path / "b", verbose=2, **common)
+    tables = capsys.readouterr().out
+    assert "| time/" in tables and "| env/" in tables and "stick_slip_severity" in tables
+    tr.train("ppo", ENV_ID, log_folder=tmp_path / "c", verbose=0, **common)
+    assert capsys.readouterr().out == ""
+
+
+def test_residual_entry_through_zoo_layer(tmp_path):
+    """The set-point entry (vec_env_wrapper: residual over Z-Torque) trains through the RL Zoo
+    layer; config.yml carries the residual keys that agents.residual.load_policy reads; the
+    older key 'residual' gives the same wrapper."""
+    agents = pytest.importorskip("agents")
+    from agents.residual import ResidualPolicy, load_policy
+
+    sp = "DrillEnv/SetPoint-v0"
+    common = dict(n_timesteps=32, n_envs=2, env_kwargs=SHORT, eval_freq=0, save_freq=0, progress_bar=False,
+                  verbose=0)
+    run = tr.train("ppo", sp, log_folder=tmp_path, hyperparams={"n_steps": 16, "batch_size": 32, "n_epochs": 1},
+                   **common)
+    hp = yaml.safe_load((run / "config.yml").read_text())["hyperparams"]
+    assert hp["residual"] == "z-torque" and hp["residual_scale"] == [0.1, 1.0]
+    assert hp["env_kwargs"] == {"control_mode": "torque", "max_episode_steps": 100}
+    env = gym.make(sp, control_mode="torque")
+    policy = load_policy(run / "DrillEnv_SetPoint-v0.zip", env, vecnormalize_path=run / "vecnormalize.pkl")
+    assert isinstance(policy, ResidualPolicy) and policy.scale.tolist() == [0.1, 1.0]
+    obs, _ = env.reset(seed=0)
+    assert env.action_space.contains(policy.predict(obs)[0])
+    # the older keys: residual / residual_scale in the overrides, over the torque-mode stick-slip id
+    run2 = tr.train("ppo", "DrillEnv/StickSlipTorque-v0", log_folder=tmp_path, hyperparams={
+        "n_steps": 16, "batch_size": 32, "n_epochs": 1, "residual": "soft-speed", "residual_scale": "(0.2, 0.5)"},
+        **common)
+    hp2 = yaml.safe_load((run2 / "config.yml").read_text())["hyperparams"]
+    assert hp2["vec_env_wrapper"] == [{"agents.residual.residual_vec_env": {"base": "soft-speed",
+                                                                            "scale": [0.2, 0.5]}}]
+    assert PPO.load(run2 / "DrillEnv_StickSlipTorque-v0.zip", device="cpu").observation_space.shape[0] == \
+        gym.make(ENV_ID).observation_space.shape[0] + 2
+    env.close()
+
+
+def test_named_classes_must_come_from_trusted_packages(tmp_path):
+    """RL Zoo imports the classes an entry names (callback, wrappers): overrides cannot name
+    anything outside the project and the SB3 family."""
+    for key, value in (("callback", "subprocess.Popen"), ("vec_env_wrapper", "[{'os.system': {}}]"),
+                       ("env_wrapper", "builtins.exec")):
+        with pytest.raises(ValueError, match=key):
+            tr.train("ppo", ENV_ID, n_timesteps=64, hyperparams=[f"{key}={value}"], log_folder=tmp_path)
+    assert not any(tmp_path.iterdir())

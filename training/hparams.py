@@ -266,8 +266,9 @@ def zoo_entry(used: dict) -> dict:
     ``residual_kwargs`` -> ``vec_env_wrapper`` (``eval_freq``/``eval_episodes`` are popped by the caller)."""
     out = {k: v for k, v in used.items() if k not in ("residual", "residual_scale", "residual_kwargs")}
     if used.get("residual"):
-        if out.get("vec_env_wrapper"):
-            raise ValueError("give the residual either as 'residual' or in 'vec_env_wrapper', not both")
-        out["vec_env_wrapper"] = residual_wrapper(used["residual"], used.get("residual_scale", (0.25, 1.0)),
-                                                  used.get("residual_kwargs"))
+        wrapper = residual_wrapper(used["residual"], used.get("residual_scale", (0.25, 1.0)),
+                                   used.get("residual_kwargs"))
+        if out.get("vec_env_wrapper") and residual_keys(out["vec_env_wrapper"]) != residual_keys(wrapper):
+            raise ValueError("the residual is given twice, as 'residual' and in 'vec_env_wrapper', differently")
+        out["vec_env_wrapper"] = wrapper
     return out

@@ -254,7 +254,8 @@ def _prepare(algo, env_id, n_timesteps, n_envs, seed, hyperparams, eval_freq, ev
         if zoo["noise_type"] not in ("normal", "ornstein-uhlenbeck"):
             raise ValueError(f"noise_type must be 'normal' or 'ornstein-uhlenbeck', got {zoo['noise_type']!r}")
         zoo.setdefault("noise_std", 0.1)
-    if "vec_env_wrapper" in zoo:  # what agents.residual.load_policy reads from config.yml
+    if "vec_env_wrapper" in zoo:  # config.yml: RL Zoo's key, and the ones agents.residual.load_policy reads
+        used["vec_env_wrapper"] = zoo["vec_env_wrapper"]
         used.update(residual_keys(zoo["vec_env_wrapper"]))
     return {"algo": algo, "cls": cls, "used": used, "zoo": zoo, "entry_key": entry_key, "overrides": overrides,
             "eval_freq": eval_freq, "eval_episodes": eval_episodes,
