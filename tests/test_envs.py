@@ -203,7 +203,7 @@ def test_v0_constant_action_stays_in_stick_slip():
 
 
 @pytest.mark.parametrize("kwargs, options, rpm", [
-    ({"rpm_range": (40.0, 300.0)}, {"rpm": 250.0}, 250.0),
+    ({"rpm_range": (40.0, 250.0)}, {"rpm": 250.0}, 250.0),  # the drive's speed limit
     ({}, {"rpm": 200.0}, 200.0),
     ({}, {"damping_ratio": 0.05}, 110.0),
 ], ids=["250rpm", "200rpm", "damping5%"])
@@ -352,10 +352,12 @@ def test_stick_slip_term_and_window_statistics():
         window, twin = np.array(bit[-25:]), np.array(torque[-25:])
         mean = window.mean()
         assert info["reward_stick_slip"] == pytest.approx(-w * abs(bit[-1] - mean) / max(mean, 1.0), rel=1e-9, abs=1e-12)
-        assert info["stick_slip_severity"] == pytest.approx((window.max() - window.min()) / (2 * mean), rel=1e-9)
+        # the window means floored at 0.1 rad/s and 100 N m (drill_env.metrics)
+        assert info["stick_slip_severity"] == pytest.approx((window.max() - window.min()) / (2 * max(mean, 0.1)),
+                                                            rel=1e-9)
         assert info["stick_fraction"] == pytest.approx(np.mean(np.abs(window) < 0.1))
-        assert info["surface_torque_fluctuation"] == pytest.approx((twin.max() - twin.min()) / (2 * abs(twin.mean())),
-                                                                   rel=1e-9)
+        assert info["surface_torque_fluctuation"] == pytest.approx(
+            (twin.max() - twin.min()) / (2 * max(abs(twin.mean()), 100.0)), rel=1e-9)
         assert reward == info["reward_stick_slip"] <= 0.0
     assert min(bit) < 0.5 * SPEED_NOM < SPEED_NOM < max(bit)  # it was stick-slip, the term was exercised
 

@@ -8,7 +8,10 @@ import numpy as np
 import pytest
 
 from drill_env.metrics import (
+    MIN_ROP_M_S,
+    SSI_MIN_MEAN_SPEED_RAD_S,
     STICK_THRESHOLD_RAD_S,
+    TORQUE_FLUCTUATION_MIN_MEAN_N_M,
     DrillingMetrics,
     drilling_metrics,
     fluctuation,
@@ -37,9 +40,22 @@ def test_ssi_hand_value():
     assert stick_slip_severity([1.0, 2.0, 3.0, 2.0]) == pytest.approx(0.5, rel=1e-14)
 
 
-@pytest.mark.parametrize("w", [[0.0, 0.0], [-1.0, 1.0], [-2.0, -1.0]])
-def test_ssi_inf_for_non_positive_mean(w):
-    assert stick_slip_severity(w) == math.inf
+@pytest.mark.parametrize("w, expected", [([0.0, 0.0], 0.0), ([-1.0, 1.0], 2.0 / 0.2), ([-2.0, -1.0], 1.0 / 0.2),
+                                         ([0.0, 0.1], 0.1 / 0.2), ([0.04, 0.06], 0.02 / 0.2)])
+def test_ssi_finite_with_mean_floored_at_stick_threshold(w, expected):
+    # a mean bit speed under 0.1 rad/s (zero, negative) is replaced by 0.1 rad/s:
+    # SSI = (max - min) / (2 * 0.1), finite
+    assert stick_slip_severity(w) == pytest.approx(expected, rel=1e-14)
+    assert SSI_MIN_MEAN_SPEED_RAD_S == STICK_THRESHOLD_RAD_S == 0.1
+
+
+def test_ssi_floor_does_not_touch_means_above_it():
+    # mean 0.1 exactly and above: the plain definition
+    assert stick_slip_severity([0.05, 0.15]) == pytest.approx(0.1 / 0.2, rel=1e-14)
+    assert stick_slip_severity([1.0, 3.0], min_mean_rad_s=1.5) == pytest.approx(2.0 / 4.0, rel=1e-14)
+    assert stick_slip_severity([0.0, 1.0], min_mean_rad_s=1.0) == pytest.approx(0.5, rel=1e-14)
+    with pytest.raises(ValueError, match="min_mean_rad_s"):
+        stick_slip_severity([1.0], min_mean_rad_s=0.0)
 
 
 # --------------------------------------------------------------------------- stick fraction
@@ -104,9 +120,35 @@ def test_mse_uses_mean_power_not_product_of_means():
     assert mse == pytest.approx(1000.0 / area, rel=1e-12)
 
 
-@pytest.mark.parametrize("rop", [[0.0, 0.0], [-1e-3, 0.5e-3]])
-def test_mse_inf_when_rop_not_positive(rop):
-    assert mechanical_specific_energy([1e5, 1e5], [5e3, 5e3], [10.0, 10.0], rop, 0.3112) == math.inf
+@pytest.mark.parametrize("rop", [[0.0, 0.0], [-1e-3, 0.5e-3], [1e-7, 1e-7]])
+def test_mse_finite_with_rop_floored(rop):
+    # ROP under 1e-6 m/s counts as 1e-6 m/s: WOB / A + mean(T w) / (A 1e-6)
+    d = 0.3112
+    area = math.pi / 4 * d * d
+    expected = 1e5 / area + 5e3 * 10.0 / (area * 1e-6)
+    assert MIN_ROP_M_S == 1e-6
+    assert mechanical_specific_energy([1e5, 1e5], [5e3, 5e3], [10.0, 10.0], rop, d) == pytest.approx(expected,
+                                                                                                     rel=1e-12)
+
+
+def test_mse_of_a_stuck_bit_is_the_thrust_term():
+    d = 0.3112
+    area = math.pi / 4 * d * d
+    assert mechanical_specific_energy([1e5, 1e5], [5e3, 5e3], [0.0, 0.0], [0.0, 0.0], d) == pytest.approx(
+        1e5 / area, rel=1e-12)
+
+
+def test_torque_fluctuation_floor():
+    # generic: no floor, a zero mean gives inf (0 for a constant signal); with a floor: finite
+    assert fluctuation([0.0, 0.0]) == 0.0
+    assert fluctuation([-50.0, 50.0], min_mean=100.0) == pytest.approx(100.0 / 200.0, rel=1e-14)
+    assert fluctuation([3000.0, 5000.0], min_mean=100.0) == pytest.approx(0.25, rel=1e-14)
+    assert TORQUE_FLUCTUATION_MIN_MEAN_N_M == 100.0
+    w = np.ones(4)
+    m = drilling_metrics(w, w, w, w * 1e-3, np.array([-50.0, 50.0, -50.0, 50.0]), 0.3)
+    assert m.surface_torque_fluctuation == pytest.approx(0.5, rel=1e-14)
+    with pytest.raises(ValueError, match="min_mean"):
+        fluctuation([1.0], min_mean=-1.0)
 
 
 @pytest.mark.parametrize("d", [0.0, -0.3])

@@ -38,7 +38,7 @@ SURFACE_ID = "DrillEnv/StickSlipSurface-v0"
 ENV_NAME = "DrillEnv_StickSlip-v0"
 FAST = {"randomize": True, "initial_state": "steady"}
 END_KEYS = {"terminal_observation", "TimeLimit.truncated"}
-RESET_KEYS = set(INFO_KEYS[:-2]) | {"scenario"}  # the single env's reset info: no mse_pa / twist_off
+RESET_KEYS = (set(INFO_KEYS) - {"mse_pa", "twist_off"}) | {"scenario"}  # the single env's reset info
 STEP_KEYS = set(INFO_KEYS) | {"scenario"}
 
 

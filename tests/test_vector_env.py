@@ -59,7 +59,7 @@ def flat_single_info(info: dict) -> dict:
     for key, value in info.items():
         if key == "scenario":
             out.update({f"scenario.{k}": v for k, v in value.items()})
-        else:
+        elif key != "TimeLimit.truncated":  # added by rl_zoo3's TimeLimit patch once training is imported
             out[key] = value
     return out
 

@@ -148,7 +148,7 @@ class StickSlipParams:
         if not isinstance(base, DrillStringConfig):
             raise ValueError(f"config must be a DrillStringConfig, got {type(base).__name__}")
         # the drive's limits bound the speed and torque ranges
-        max_rpm = base.top_drive.max_speed_rad_s / RPM
+        max_rpm = round(base.top_drive.max_speed_rad_s / RPM, 9)  # rpm, without the round-off of RPM
         max_torque = base.top_drive.max_torque_n_m
         # task-dependent defaults: the set-point task acts at drive rate and pays nothing for ROP
         if self.control_dt_s is None:
@@ -252,7 +252,7 @@ class StickSlipParams:
         set-point task (any set point a driller may pick)."""
         if self.task == "set-point":
             cfg = self.config if self.config is not None else khulief2007()
-            return (0.0, cfg.top_drive.max_speed_rad_s / RPM), (0.0, MAX_WOB_N)
+            return (0.0, round(cfg.top_drive.max_speed_rad_s / RPM, 9)), (0.0, MAX_WOB_N)
         return self.rpm_range, self.wob_range_n
 
     def check_set_points(self, rpm_name: str, rpm: float | None, wob_name: str, wob_n: float | None) -> None:

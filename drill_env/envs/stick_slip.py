@@ -126,7 +126,9 @@ class StickSlipEnv(ParamsView, gym.Env):
 
     ## Action Space
     ``Box(-1, 1, (2,), float32)``, scaled linearly to physical set points; out-of-range
-    values are clipped, non-finite or wrongly shaped actions raise ``ValueError``.
+    values are clipped.  Any real numbers are accepted (floats, ints, NumPy arrays and
+    scalars of any float or integer dtype); non-finite values, another shape and
+    non-numbers (strings, bools, complex, datetimes, objects) raise ``ValueError``.
 
     | index | control_mode="speed" | control_mode="torque" |
     |---|---|---|
@@ -172,7 +174,11 @@ class StickSlipEnv(ParamsView, gym.Env):
     Each term is in ``info`` as ``reward_stick_slip``, ``reward_rop``, ``reward_torque``,
     ``reward_action``, next to ``stick_slip_severity`` (SSI over the window), the
     stick fraction, the surface-torque fluctuation, ROP (m/h), the mechanical specific
-    energy of the step (``mse_pa``) and the signals and set points.
+    energy of the step (``mse_pa``), ``twist_off``, ``diverged`` and the signals and set
+    points.  Every info value is finite: SSI divides by the window mean bit speed floored at
+    0.1 rad/s, the torque fluctuation by the mean torque floored at 100 N m, the MSE by the
+    ROP floored at 1e-6 m/s (:mod:`drill_env.metrics`); ``mse_pa`` is left out after a reset
+    and at a diverged step.
 
     ## Starting State
     By default (``initial_state="stick-slip"``) the string has drilled ``warmup_s`` = 120 s
@@ -188,11 +194,26 @@ class StickSlipEnv(ParamsView, gym.Env):
     ``pipe_length_m``, ``damping_ratio``, ``rpm``, ``initial_state``.
 
     ## Episode End
-    Terminated when the surface torque exceeds ``twist_off_torque_n_m`` or the state
-    stops being finite (a diverged string); truncated by the env itself after ``episode_s``
+    Terminated when the surface torque exceeds ``twist_off_torque_n_m``, the largest lateral
+    displacement reaches 1 m (a lateral divergence), or the string diverges; truncated
+    by the env itself after ``episode_s``
     (60 s) of drilling, i.e. ``max_episode_steps = ceil(episode_s / control_dt_s)`` steps
     whatever the control period (no step count is registered; ``gym.make(...,
     max_episode_steps=N)`` adds a TimeLimit on top).
+
+    A diverged string is one whose state stops being finite, exceeds 1e12 in any signal
+    (SI), or whose surface or bit speed exceeds 10 times the drive's speed limit (a
+    numerically unstable integration, e.g. ``reset(options={"friction_coefficient": 1e6})``).
+    The step where that happens returns ``terminated=True`` and ``info["diverged"] = True``
+    with a finite observation: the last finite one of the episode (its signals and window
+    statistics from the last step that stayed finite), clipped to the observation space.
+    Its reward is finite: ``-reward_stick_slip`` plus the action penalty (the ROP and
+    torque terms are 0), and in the set-point task the twist-off penalty as well.  If the
+    warm-up of a reset already diverged, ``reset`` returns ``info["diverged"] = True`` and
+    the observation of steady drilling at the episode's set points (speeds at the speed set
+    point, torques at the steady torque, WOB at its set point, hook load at rest less the
+    WOB; never zeros or the previous episode's), and the first step ends the episode as
+    above.  ``reset`` after a divergence starts a normal episode.
 
     ## The set-point task (``task="set-point"``: ``DrillEnv/SetPoint-v0``, ``SetPointSurface-v0``)
     Each episode has the driller's set points (``rpm``, ``wob_n``; drawn from
@@ -221,34 +242,45 @@ class StickSlipEnv(ParamsView, gym.Env):
     |---|---|---|
     | control_mode | "speed" | "speed": speed set point; "torque": motor torque command |
     | observe | "full" | "full" or "surface" |
-    | control_dt_s | 0.1 (ROP) / 0.02 (set point) | time per action (s) |
-    | sim_dt_s | 0.02 | integrator step (s); control_dt_s must be a multiple |
+    | control_dt_s | 0.1 (ROP) / 0.02 (set point) | time per action (s), in (0, 10] |
+    | sim_dt_s | 0.02 | integrator step (s), in [1e-4, 0.1]; control_dt_s must be a multiple
+      (at most 10000 integrator steps per env step) |
     | n_modes | 4 | modes kept of each kind (torsional, axial, lateral) |
     | coupling | True | torsional-lateral and axial-bending coupling |
     | damping_ratio | 0.005 | modal damping ratio |
-    | rpm_range | (40, 200) | speed set-point range (rpm) |
-    | wob_range_n | (50e3, 150e3) | WOB set-point range (N) |
-    | torque_range_n_m | (0, 35e3) | motor torque command range (N m); a stiff speed loop needs
-      more than 20 kN m in developed stick-slip |
+    | rpm_range | (40, 200) | speed set-point range (rpm), within [0, the drive's speed limit] |
+    | wob_range_n | (50e3, 150e3) | WOB set-point range (N), within [0, 500e3] |
+    | torque_range_n_m | (0, 35e3) | motor torque command range (N m), within +- the drive's
+      torque limit; a stiff speed loop needs more than 20 kN m in developed stick-slip |
     | reward_stick_slip, reward_rop, reward_torque, reward_action | 1, 0.5 (ROP) / 0, 0.1, 0.05 | weights |
     | torque_soft_limit_n_m | 15e3 | surface torque above which the torque penalty starts |
     | twist_off_torque_n_m | 40e3 | surface torque that ends the episode |
-    | history_s | 5.0 | window of the summary statistics (s) |
-    | initial_rpm, initial_wob_n | 110, 100e3 | initial set points |
+    | history_s | 5.0 | window of the summary statistics (s), in (0, 600] |
+    | initial_rpm, initial_wob_n | 110, 100e3 | initial set points: within rpm_range and
+      wob_range_n (set-point task: (0, speed limit] rpm and [0, 500e3] N); so are the reset
+      options ``rpm`` and ``wob_n`` |
     | initial_state | "stick-slip" | or "steady" |
-    | warmup_s | 120.0 | warm-up for initial_state="stick-slip" (s) |
-    | randomize | False | scenario randomisation at reset |
-    | sensor_noise | 0.0 | relative std of surface-signal noise (observe="surface") |
-    | telemetry_period_s, telemetry_delay_s | None, None | downhole bit-speed channel |
+    | warmup_s | 120.0 | warm-up for initial_state="stick-slip" (s), in [0, 3600] |
+    | randomize | False | scenario randomisation at reset (a bool) |
+    | sensor_noise | 0.0 | relative std of surface-signal noise (observe="surface"), in [0, 1] |
+    | telemetry_period_s, telemetry_delay_s | None, None | downhole bit-speed channel: period in
+      [sim_dt_s, 600] s, delay in [0, 600] s |
     | config | khulief2007() | the drill string (DrillStringConfig) |
     | task | "rop" | "rop" (reward pays for ROP) or "set-point" (see above) |
-    | episode_s | 60.0 | episode duration (s); None: no limit |
-    | speed_offset_rpm, wob_trim | 40, 0.15 | set-point task: action ranges around the set points |
+    | episode_s | 60.0 | episode duration (s), in (0, 1e5]; None: no limit |
+    | speed_offset_rpm, wob_trim | 40, 0.15 | set-point task: action ranges around the set points
+      (offset in (0, speed limit] rpm, trim in (0, 1)) |
     | draw_set_points | task default | set-point task: draw the set points at reset |
     | set_point_rpm_range, set_point_wob_range_n | (40, 200), (60e3, 150e3) | their ranges |
     | reward_tracking, speed_tolerance_rpm, reward_wob, reward_twist_off | 1, 2, 0.1, 2 | set-point reward |
     | warmup_jitter_s | 0 (ROP) / 10 (set point) | random extra warm-up (s) |
     | render_mode | None | "rgb_array" or "human" |
+
+    Every argument is checked: a wrong type (a string or None for a bool switch, a bool
+    for a number) or a value outside the ranges above raises ``ValueError`` naming the
+    argument and its range; NumPy scalars are accepted wherever a number is.  The drive's
+    limits are those of ``config.top_drive`` (default 250 rpm and 60 kN m); the top drive
+    never drives the surface past its speed limit in either direction.
 
     ```python
     import gymnasium as gym
