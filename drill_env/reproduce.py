@@ -1,6 +1,7 @@
 """``drill-env reproduce khulief2007``: the paper's Figs. 3-16 from this package's model.
 
-Writes one PNG per figure and ``summary.json`` with the figures' key numbers.  The
+Writes one PNG per figure and ``summary.json`` with the figures' key numbers (its
+``files`` entry lists every file written, summary.json included).  The
 paper's model is undamped, and so are the transient responses (Figs. 3-11).  The
 stick-slip figures (12-16) use the package's default 0.5 % modal damping: undamped, the
 full order's highest torsional modes join the limit cycle and no reduced basis can follow
@@ -39,13 +40,47 @@ def _dominant_frequency_hz(t: np.ndarray, x: np.ndarray) -> float:
     return float(freqs[1:][np.argmax(spec[1:])])
 
 
-def reproduce_khulief2007(out_dir: str, config: DrillStringConfig | None = None, response_duration_s: float = 10.0,
-                          stick_slip_duration_s: float = 120.0, full_order: bool = True, log=print) -> dict:
-    """Write the figures and summary.json into ``out_dir``; return the summary."""
+QUICK_RESPONSE_S = 3.0
+"""Length (s) of the transient responses (Figs. 3-11, full order included) with ``quick``."""
+
+
+def reproduce_khulief2007(out_dir: str, config: DrillStringConfig | None = None, response_duration_s: float | None = None,
+                          stick_slip_duration_s: float = 120.0, full_order: bool = True, log=print,
+                          quick: bool = False) -> dict:
+    """Write the figures and summary.json into ``out_dir``; return the summary.
+
+    Parameters
+    ----------
+    response_duration_s : float, optional
+        Length (s) of the transient responses of Figs. 3-11; default 10 s (the paper's),
+        :data:`QUICK_RESPONSE_S` with ``quick``.
+    stick_slip_duration_s : float
+        Length (s) of the stick-slip run of Figs. 12-16.
+    full_order : bool
+        Compute the full-order references (Figs. 3-5 and 14-15).
+    quick : bool
+        Short transients (3 s, the full order's included, so that Figs. 3-5 keep their
+        comparison) and no full-order stick-slip run in Figs. 14-15 (the reduced order only;
+        the captions and the summary say so).
+
+    The summary's ``files`` lists every file written (the figures, then summary.json).
+    """
     os.makedirs(out_dir, exist_ok=True)
     cfg = config if config is not None else khulief2007()
+    if response_duration_s is None:
+        response_duration_s = QUICK_RESPONSE_S if quick else 10.0
+    response_duration_s = float(response_duration_s)
+    if not (math.isfinite(response_duration_s) and 0.0 < response_duration_s <= 1e4):
+        raise ValueError(f"response_duration_s must be in (0, 1e4] s, got {response_duration_s!r}")
+    stick_slip_duration_s = float(stick_slip_duration_s)
+    if not (math.isfinite(stick_slip_duration_s) and 30.0 <= stick_slip_duration_s <= 1e4):
+        raise ValueError(f"stick_slip_duration_s must be in [30, 1e4] s, got {stick_slip_duration_s!r}")
+    full_stick_slip = full_order and not quick
     started = time.perf_counter()
-    summary: dict = {"preset": "khulief2007", "figures": {}}
+    summary: dict = {"preset": "khulief2007", "figures": {}, "quick": bool(quick),
+                     "response_duration_s": response_duration_s, "stick_slip_duration_s": stick_slip_duration_s,
+                     "full_order_responses": bool(full_order), "full_order_stick_slip": bool(full_stick_slip)}
+    files: list[str] = []
     node = PAPER_EXCITED_NODE - 1
     probe = PAPER_PROBE_NODE - 1
     drilling = SimulationOptions()
@@ -80,8 +115,12 @@ def reproduce_khulief2007(out_dir: str, config: DrillStringConfig | None = None,
             entry[f"reduced_{n}_max_abs_v_m"] = float(np.abs(red.probe["v"]).max())
             if full_order:
                 entry[f"reduced_{n}_rms_error_vs_full"] = _rms_rel(red.probe["v"], full_cache[case].probe["v"])
-        plot_traces(None, traces, fig(f"{key}_{case}_node{PAPER_PROBE_NODE}.png"), "lateral displacement v (m)",
-                    f"{key}: {case} at node {PAPER_EXCITED_NODE}, response of node {PAPER_PROBE_NODE}")
+        note = (f"{response_duration_s:g} s of response (the paper shows 10 s)" if response_duration_s < 10.0 else None)
+        if not full_order:
+            note = "; ".join(filter(None, [note, "full order not computed"]))
+        files += plot_traces(None, traces, fig(f"{key}_{case}_node{PAPER_PROBE_NODE}.png"), "lateral displacement v (m)",
+                             f"{key}: {case} at node {PAPER_EXCITED_NODE}, response of node {PAPER_PROBE_NODE}",
+                             caption=note)
         summary["figures"][key] = entry
         log(f"{key} done")
 
@@ -92,7 +131,7 @@ def reproduce_khulief2007(out_dir: str, config: DrillStringConfig | None = None,
         off = response(cfg, case, node, amp, "v", probe, response_duration_s, opts(modes_per_kind=5, coupling=False))
         for dof, number, label in (("u", 6 + i, "axial deflection u (m)"), ("phi", 9 + i, "torsional deflection phi (rad)")):
             key = f"fig{number:02d}"
-            plot_traces(None, {"coupling on": (on.t_s, on.probe[dof]), "coupling off": (off.t_s, off.probe[dof])},
+            files += plot_traces(None, {"coupling on": (on.t_s, on.probe[dof]), "coupling off": (off.t_s, off.probe[dof])},
                         fig(f"{key}_{dof}_due_to_lateral_{case}.png"), label,
                         f"{key}: {dof} at node {PAPER_PROBE_NODE} due to lateral {case} at node {PAPER_EXCITED_NODE}")
             summary["figures"][key] = {
@@ -114,14 +153,14 @@ def reproduce_khulief2007(out_dir: str, config: DrillStringConfig | None = None,
     joint_speed = omega + np.gradient(res_joint.node_displacements[joint][:, 5], t)
     window = t >= t[-1] - 20.0
     s = res.signals
-    plot_traces(None, {"rotary table": (t, s["surface_speed_rad_s"] * RAD_S_TO_RPM)}, fig("fig12_table_speed.png"),
-                "speed (rpm)", "fig12: rotary table speed")
-    plot_traces(None, {"200 m above the bit": (t, joint_speed * RAD_S_TO_RPM)}, fig("fig13_speed_200m_above_bit.png"),
-                "speed (rpm)", "fig13: speed 200 m above the bit")
+    files += plot_traces(None, {"rotary table": (t, s["surface_speed_rad_s"] * RAD_S_TO_RPM)}, fig("fig12_table_speed.png"),
+                         "speed (rpm)", "fig12: rotary table speed")
+    files += plot_traces(None, {"200 m above the bit": (t, joint_speed * RAD_S_TO_RPM)},
+                         fig("fig13_speed_200m_above_bit.png"), "speed (rpm)", "fig13: speed 200 m above the bit")
     traces14 = {"reduced order": (t[window], s["bit_speed_rad_s"][window] * RAD_S_TO_RPM)}
     traces15 = {"reduced order": (t[window], s["tob_n_m"][window])}
     entry = {}
-    if full_order:
+    if full_stick_slip:
         full = simulate(cfg, SimulationOptions(order="full", rtol=1e-7),
                         duration_s=stick_slip_duration_s, settle_s=stick_slip_duration_s / 3)
         log("full-order stick-slip done")
@@ -129,11 +168,14 @@ def reproduce_khulief2007(out_dir: str, config: DrillStringConfig | None = None,
         traces14["full order"] = (full.t_s[wf], full.signals["bit_speed_rad_s"][wf] * RAD_S_TO_RPM)
         traces15["full order"] = (full.t_s[wf], full.signals["tob_n_m"][wf])
         entry["full_order"] = full.summary()
-    plot_traces(None, traces14, fig("fig14_bit_speed.png"), "bit speed (rpm)", "fig14: bit speed, 20 s of developed stick-slip")
-    plot_traces(None, traces15, fig("fig15_torque_on_bit.png"), "TOB (N m)", "fig15: torque on bit")
+    note = None if full_stick_slip else ("reduced order only: the full-order stick-slip run is skipped with --quick"
+                                         if quick else "reduced order only: full order not computed")
+    files += plot_traces(None, traces14, fig("fig14_bit_speed.png"), "bit speed (rpm)",
+                         "fig14: bit speed, 20 s of developed stick-slip", caption=note)
+    files += plot_traces(None, traces15, fig("fig15_torque_on_bit.png"), "TOB (N m)", "fig15: torque on bit", caption=note)
     relative = s["bit_angle_rad"] - omega * t
     relative = relative - relative[window].mean()
-    plot_traces(None, {"bit": (relative[window], s["bit_speed_rad_s"][window])}, fig("fig16_phase_plane.png"),
+    files += plot_traces(None, {"bit": (relative[window], s["bit_speed_rad_s"][window])}, fig("fig16_phase_plane.png"),
                 "bit speed (rad/s)", "fig16: phase plane of the bit", xlabel="bit angle relative to the table (rad)")
     red = res.summary()
     entry.update({
@@ -147,6 +189,8 @@ def reproduce_khulief2007(out_dir: str, config: DrillStringConfig | None = None,
     })
     summary["figures"]["fig12-16"] = entry
     summary["wall_time_s"] = time.perf_counter() - started
-    with open(os.path.join(out_dir, "summary.json"), "w") as fh:
+    files.append(os.path.join(out_dir, "summary.json"))
+    summary["files"] = files
+    with open(files[-1], "w") as fh:
         json.dump(summary, fh, indent=2, default=lambda x: None if isinstance(x, float) and not math.isfinite(x) else x)
     return summary
