@@ -2,22 +2,55 @@
 
 Solves the equations of :mod:`drill_env.dynamics` in physical coordinates:
 
-    (M + Me(e)) e'' = Q - K e - (C + Omega G) e' - f_nl(e) - h(e')
+    (M + Me(e)) e'' = Q - K e - (C + C_f + Omega G) e' - f_nl(e) - h(e')
 
 with the state-dependent mass solved to round-off (fixed-point sweeps on the Cholesky
 factor of M, since |M^-1 Me| ~ |theta| << 1) and the damping matrix
 C = M Phi diag(2 zeta omega) Phi^T M over all modes.  The drive states (PI integrator,
 applied WOB) are integrated alongside.  Slow by design: it is the yardstick for the
 reduced-order model.
+
+Spectral filter C_f (numerical damping of the unresolved top of the spectrum).  The bit's
+velocity-weakening friction is a negative dashpot at the bit's phi, and it feeds every
+torsional mode in proportion to the square of the mode's bit participation.  The top
+mode of any mesh is a spurious two-element mode concentrated at the bit, with the largest
+participation of all: undamped it grows at about 0.24 1/s on every mesh while its
+frequency doubles with each refinement (34.5 Hz on 20 + 4 elements), and the undamped
+stick-slip limit cycle then carries chatter at that mesh-dependent frequency (its peak
+bit speed moves with the mesh).  The filter gives every mode above ``filter_cutoff_hz``
+a damping ratio of at least ``filter_damping_ratio``:
+
+    C_f = M Phi_f diag(2 (max(zeta, zeta_f) - zeta) omega) Phi_f^T M
+
+(Phi_f the mass-normalised real modes above the cut-off), and leaves every mode below
+the cut-off exactly as it was (modal damping does not couple modes).  The default cut-off,
+:data:`FILTER_CUTOFF_HZ` = 9 Hz, lies in a gap of both the torsional (8.1-8.3 | 9.5-9.8 Hz)
+and the axial (7.8 | 10.3-10.4 Hz) spectra of the paper's string on every mesh from
+20 + 4 elements up, and below it the 20 + 4 mesh's torsional and axial frequencies are
+within 2.6 % of the converged ones (80 + 16 elements; the bit's rotation frequency,
+which drives the axial modes through the WOB fluctuation, stays below 6 Hz in
+stick-slip).  A mesh must resolve the cut-off: about 7 linear elements per torsional
+wavelength at f_cut, elements of 50 m or shorter.  The filter is on by default when the
+bit-rock interaction is (the regime where the top of the spectrum is driven); free and
+forced responses (``bit_rock=False``) are conservative and keep the mesh's spectrum, as
+the paper's full-order model does.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import scipy.linalg as sla
 from scipy.integrate import solve_ivp
 
 from .dynamics import StringDynamics
+
+FILTER_CUTOFF_HZ = 9.0
+"""Default cut-off (Hz) of the full order's spectral filter (module docstring)."""
+
+FILTER_DAMPING_RATIO = 0.02
+"""Default damping ratio (-) the spectral filter gives every mode above the cut-off."""
 
 
 class FullOrderSimulator:
@@ -26,18 +59,56 @@ class FullOrderSimulator:
     Parameters
     ----------
     dynamics : StringDynamics
+    filter_cutoff_hz : float, None or "auto"
+        Cut-off (Hz, > 0) of the spectral filter (module docstring); None switches it off.
+        "auto" (default): :data:`FILTER_CUTOFF_HZ` when ``dynamics.options.bit_rock`` is on,
+        otherwise no filter.
+    filter_damping_ratio : float
+        Least damping ratio of the modes above the cut-off, in (0, 1).
+
+    Attributes
+    ----------
+    filter_cutoff_hz : float or None
+        The cut-off in use.
+    filtered_modes : ndarray of int
+        Indices (into ``dynamics.modes``) of the modes the filter damps.
+    C : (n, n) ndarray
+        Damping and gyroscopic matrix C + C_f + Omega G (N s/m and N m s).
     """
 
-    def __init__(self, dynamics: StringDynamics):
+    def __init__(self, dynamics: StringDynamics, filter_cutoff_hz: float | str | None = "auto",
+                 filter_damping_ratio: float = FILTER_DAMPING_RATIO):
         d = dynamics
         self.dynamics = d
         model = d.model
         self.n = model.n_dofs
         self.M = model.M.toarray()
         self.K = model.K.toarray()
+        if isinstance(filter_cutoff_hz, str):
+            if filter_cutoff_hz != "auto":
+                raise ValueError(f"filter_cutoff_hz must be a frequency > 0 (Hz), None or 'auto', got {filter_cutoff_hz!r}")
+            filter_cutoff_hz = FILTER_CUTOFF_HZ if d.options.bit_rock else None
+        if filter_cutoff_hz is not None:
+            filter_cutoff_hz = float(filter_cutoff_hz)
+            if not (math.isfinite(filter_cutoff_hz) and filter_cutoff_hz > 0.0):
+                raise ValueError(f"filter_cutoff_hz must be a finite frequency > 0 (Hz), None or 'auto', got {filter_cutoff_hz!r}")
+        zeta_f = float(filter_damping_ratio)
+        if not (math.isfinite(zeta_f) and 0.0 < zeta_f < 1.0):
+            raise ValueError(f"filter_damping_ratio must be in (0, 1), got {filter_damping_ratio!r}")
+        self.filter_cutoff_hz = filter_cutoff_hz
+        self.filter_damping_ratio = zeta_f
         phi = d.modes.shapes
+        lam = d.modes.eigenvalues_rad2_s2
+        damping = np.array(d.modal_damping, dtype=float)  # 2 zeta omega per mode (1/s)
+        if filter_cutoff_hz is None:
+            self.filtered_modes = np.zeros(0, dtype=int)
+        else:
+            omega = np.sqrt(np.clip(lam, 0.0, None))
+            above = (omega > 2.0 * math.pi * filter_cutoff_hz) & (np.array(d.modes.kinds) != "rigid")
+            self.filtered_modes = np.flatnonzero(above)
+            damping[above] = np.maximum(damping[above], 2.0 * zeta_f * omega[above])
         mphi = self.M @ phi
-        self.C = (mphi * d.modal_damping[None, :]) @ mphi.T + d.frame_speed_rad_s * model.G.toarray()
+        self.C = (mphi * damping[None, :]) @ mphi.T + d.frame_speed_rad_s * model.G.toarray()
         self._M_factor = sla.cho_factor(self.M)
         self.node_v = d.node_rows["v"]
         self.node_w = d.node_rows["w"]

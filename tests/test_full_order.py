@@ -97,3 +97,116 @@ def test_stop_lateral_validation(buckled, bad):
     sim = FullOrderSimulator(buckled)
     with pytest.raises(ValueError, match="stop_lateral_m"):
         sim.run(1.0, 0.05, 0.0, 0.0, stop_lateral_m=bad)
+
+
+# ------------------------------------------------------------------ spectral filter
+from drill_env.full_order import FILTER_CUTOFF_HZ, FILTER_DAMPING_RATIO  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def drilling_undamped():
+    """The paper's string drilling, undamped, torsion and axial only (no coupling, no wall)."""
+    cfg = khulief2007(wall=WallConfig(enabled=False))
+    return StringDynamics(cfg, SimulationOptions(order="full", damping_ratio=0.0, coupling=False,
+                                                 initial_lateral_offset_m=0.0))
+
+
+def test_filter_damps_only_the_modes_above_the_cutoff(drilling_undamped):
+    dyn = drilling_undamped
+    sim = FullOrderSimulator(dyn)  # "auto": on, since the bit-rock interaction is on
+    assert sim.filter_cutoff_hz == FILTER_CUTOFF_HZ
+    modes = dyn.modes
+    omega = np.sqrt(np.clip(modes.eigenvalues_rad2_s2, 0, None))
+    above = omega > 2 * np.pi * FILTER_CUTOFF_HZ
+    assert above.sum() > 10 and (~above).sum() > 10
+    np.testing.assert_array_equal(sim.filtered_modes, np.flatnonzero(above))
+    # modal damping matrix: Phi^T (C - Omega G) Phi = diag(2 zeta_f omega above the cut-off, 0 below)
+    phi = modes.shapes
+    c_modal = phi.T @ (sim.C - dyn.frame_speed_rad_s * dyn.model.G.toarray()) @ phi
+    want = np.where(above, 2 * FILTER_DAMPING_RATIO * omega, 0.0)
+    np.testing.assert_allclose(c_modal, np.diag(want), rtol=0, atol=1e-9 * want.max())
+    # torsional roots of M e'' + C e' + K e = 0 on the phi DOFs: undamped below the cut-off
+    # (frequencies unchanged), -zeta_f omega above it
+    tors = dyn.model.free_dof_names == "phi"
+    M, K, C = sim.M[np.ix_(tors, tors)], sim.K[np.ix_(tors, tors)], sim.C[np.ix_(tors, tors)]
+    n = M.shape[0]
+    lam = np.linalg.eigvals(np.block([[np.zeros((n, n)), np.eye(n)],
+                                      [-np.linalg.solve(M, K), -np.linalg.solve(M, C)]]))
+    lam = lam[lam.imag > 0]
+    f_tors = np.sort(omega[np.array(modes.kinds) == "torsional"])
+    for w in f_tors:
+        root = lam[np.argmin(np.abs(np.abs(lam) - w))]
+        assert abs(root) == pytest.approx(w, rel=1e-9)
+        if w <= 2 * np.pi * FILTER_CUTOFF_HZ:
+            assert abs(root.real) < 1e-9 * w
+        else:
+            assert root.real == pytest.approx(-FILTER_DAMPING_RATIO * w, rel=1e-6)
+
+
+def test_filter_defaults_and_validation(drilling_undamped, buckled):
+    assert FullOrderSimulator(buckled).filter_cutoff_hz is None  # bit_rock off: free responses keep the mesh
+    assert FullOrderSimulator(buckled).filtered_modes.size == 0
+    assert FullOrderSimulator(drilling_undamped, filter_cutoff_hz=None).filtered_modes.size == 0
+    assert FullOrderSimulator(buckled, filter_cutoff_hz=5.0).filter_cutoff_hz == 5.0
+    # the physical damping is kept where it is larger than the filter's
+    cfg = khulief2007(10, 2, wall=WallConfig(enabled=False))
+    heavy = StringDynamics(cfg, SimulationOptions(order="full", damping_ratio=0.05))
+    sim, plain = FullOrderSimulator(heavy), FullOrderSimulator(heavy, filter_cutoff_hz=None)
+    np.testing.assert_allclose(sim.C, plain.C, rtol=0, atol=1e-12 * np.abs(plain.C).max())
+    for bad in (0.0, -1.0, float("nan"), "on"):
+        with pytest.raises(ValueError, match="filter_cutoff_hz"):
+            FullOrderSimulator(buckled, filter_cutoff_hz=bad)
+    for bad in (0.0, 1.0, float("inf")):
+        with pytest.raises(ValueError, match="filter_damping_ratio"):
+            FullOrderSimulator(buckled, filter_damping_ratio=bad)
+
+
+def _kicked_stick_slip(dyn, filt, duration_s, t_from):
+    """Stick-slip from steady drilling with a 5 rad/s kick of the first torsional mode's
+    velocity; (peak bit speed, mean TOB, SSI) over t >= t_from, sampled every 2 ms."""
+    from drill_env.metrics import stick_slip_severity
+
+    sim = FullOrderSimulator(dyn, filter_cutoff_hz="auto" if filt else None)
+    tors = [i for i, k in enumerate(dyn.modes.kinds) if k == "torsional"][0]
+    shape = dyn.modes.shapes[:, tors] / (dyn.row_bit_phi @ dyn.modes.shapes[:, tors])
+    y0 = sim.initial_state()
+    y0[sim.n : 2 * sim.n] -= 5.0 * shape
+    t, y = sim.run(duration_s, 0.002, dyn.frame_speed_rad_s, dyn.static_wob_n, y0=y0)
+    s = sim.signals(t, y, 0.0, dyn.frame_speed_rad_s)
+    w = t >= t_from
+    bit = s["bit_speed_rad_s"][w]
+    return float(bit.max()), float(s["tob_n_m"][w].mean()), float(stick_slip_severity(bit))
+
+
+def _drilling(mesh, zeta):
+    cfg = khulief2007(*mesh, wall=WallConfig(enabled=False))
+    return StringDynamics(cfg, SimulationOptions(order="full", damping_ratio=zeta, coupling=False,
+                                                 initial_lateral_offset_m=0.0, rtol=1e-7))
+
+
+@pytest.mark.slow
+def test_filter_leaves_the_damped_stick_slip_unchanged():
+    # 0.5 % damping (the default): the filter raises the damping of the modes above 9 Hz
+    # from 0.5 % to 2 %.  Measured in a 60 s run (t >= 30 s): mean TOB 4637.785 vs 4637.781 N m,
+    # peak bit speed 26.0513 vs 26.0525 rad/s.  ~2 x 2 min.
+    dyn = _drilling((20, 4), 0.005)
+    (p_f, tob_f, ssi_f), (p_0, tob_0, ssi_0) = (_kicked_stick_slip(dyn, f, 30.0, 10.0) for f in (True, False))
+    assert ssi_0 > 0.8
+    assert tob_f == pytest.approx(tob_0, rel=0.005)
+    assert p_f == pytest.approx(p_0, rel=0.005)
+    assert ssi_f == pytest.approx(ssi_0, rel=0.01)
+
+
+@pytest.mark.slow
+def test_filtered_undamped_stick_slip_converges_with_the_mesh():
+    # undamped: unfiltered, the 20 + 4 mesh's limit cycle carries chatter at its top
+    # torsional modes (28 Hz) and a peak bit speed of 32.3 rad/s; filtered, 20 + 4 and
+    # 40 + 8 agree.  Measured in a 60 s run (t >= 30 s), before the one-mean-WOB change: peak 26.250 vs 26.368 rad/s (0.45 %),
+    # mean TOB 5669.8 vs 5664.7 N m (0.09 %), SSI 1.1375 vs 1.1406 (0.3 %).
+    # Tolerances: peak 2 %, TOB 1 %, SSI 2 %.  ~3 + 10 min.
+    (p20, tob20, ssi20), (p40, tob40, ssi40) = (_kicked_stick_slip(_drilling(mesh, 0.0), True, 30.0, 10.0)
+                                               for mesh in ((20, 4), (40, 8)))
+    assert ssi20 > 0.8
+    assert p40 == pytest.approx(p20, rel=0.02)
+    assert tob40 == pytest.approx(tob20, rel=0.01)
+    assert ssi40 == pytest.approx(ssi20, rel=0.02)
