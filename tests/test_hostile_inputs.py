@@ -215,7 +215,8 @@ def test_wrong_types_are_rejected(name, value):
 def test_numpy_scalars_are_accepted_as_numbers():
     ref = StickSlipParams(task="set-point", observe="surface", telemetry_period_s=1.0, telemetry_delay_s=2.0)
     p = StickSlipParams(task="set-point", observe="surface", telemetry_period_s=np.float32(1.0),
-                        telemetry_delay_s=np.int64(2), n_modes=np.int64(4), history_s=np.float32(5.0), sim_dt_s=np.float64(0.02),
+                        telemetry_delay_s=np.int64(2), n_modes=np.int64(4), history_s=np.float32(5.0),
+                        sim_dt_s=np.float64(0.02),
                         control_dt_s=np.float64(0.02),
                         set_point_rpm_range=(np.int32(40), np.float32(200.0)), episode_s=np.int64(60),
                         initial_rpm=np.float32(110.0), initial_wob_n=np.int64(100_000),

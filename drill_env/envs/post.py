@@ -96,8 +96,9 @@ def _extremes(x, n):
 
 @njit(cache=True)
 def _post_row(b, rec, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats, last,
-              start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed, target_wob,
-              tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward, terminated, info):
+              start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed,
+              target_wob, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward,
+              terminated, info):
     n_hist = hist.shape[2]
     # ------------------------------------------------ samples of this step
     finite = True
@@ -341,24 +342,27 @@ def apply_actions(actions, a_clip, speed_set, wob_set, torque_cmd, target_speed,
 
 @njit(cache=True)
 def post_process(rows, rec, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats, last,
-                 start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed, target_wob,
-                 tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward, terminated, info):
+                 start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed,
+                 target_wob, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward,
+                 terminated, info):
     """Post-process rows ``rows`` (int64) of the batch after an env step (is_reset False: the
     samples rec[first:first + count, row]) or a reset (is_reset True: the one sample
     rec[first, row]); everything per row is updated in place (see the module docstring)."""
     for r in range(rows.shape[0]):
         _post_row(rows[r], rec, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats,
-                  last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed, target_wob,
-                  tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward, terminated, info)
+                  last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos,
+                  target_speed, target_wob, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high,
+                  reward, terminated, info)
 
 
 @njit(cache=True, parallel=True)
 def post_process_parallel(rows, rec, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats,
-                          last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed,
-                          target_wob, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward,
-                          terminated, info):
+                          last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos,
+                          target_speed, target_wob, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low,
+                          obs_high, reward, terminated, info):
     """:func:`post_process` with the rows spread over Numba's threads (same results)."""
     for r in prange(rows.shape[0]):
         _post_row(rows[r], rec, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats,
-                  last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed, target_wob,
-                  tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward, terminated, info)
+                  last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos,
+                  target_speed, target_wob, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high,
+                  reward, terminated, info)
