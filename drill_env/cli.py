@@ -51,8 +51,8 @@ RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 
 # Upper bounds of the inputs (stated in each flag's help): beyond them a run would take
 # hours, allocate gigabytes or leave the model's range of validity.
-MAX_ELEMENTS_PIPE = 80
-MAX_ELEMENTS_COLLAR = 20
+MAX_ELEMENTS_PIPE = 60  # with spin, 60 + 15 elements take about 30 s of complex eigen-solve
+MAX_ELEMENTS_COLLAR = 15
 MAX_SPIN_RPM = 1000.0
 MAX_WOB_KN = 5000.0  # the string's own weight is the tighter, per-string limit (checked at run time)
 MAX_COUNT = 10000

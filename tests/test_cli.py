@@ -179,8 +179,8 @@ def run_cli_err(argv, capsys):
     "argv, needles",
     [
         (["modes", "--spin-rpm", "1e300"], ["--spin-rpm", "[0, 1000]"]),
-        (["modes", "--elements-pipe", "3000"], ["--elements-pipe", "[1, 80]"]),
-        (["modes", "--elements-collar", "0"], ["--elements-collar", "[1, 20]"]),
+        (["modes", "--elements-pipe", "3000"], ["--elements-pipe", "[1, 60]"]),
+        (["modes", "--elements-collar", "0"], ["--elements-collar", "[1, 15]"]),
         (["modes", "--count", "-1"], ["--count"]),
         (["modes", "--wob-kn", "2000"], ["--wob-kn", "kN"]),  # above the string's weight
         (["modes", "--stabilizer-m", "5000"], ["--stabilizer-m", "(0, 1200)"]),
@@ -234,7 +234,7 @@ def test_modes_plot_announces_both_files_and_spans_0_to_300_rpm(tmp_path, monkey
 
     def spy(model, speeds_rad_s, count=10):
         speeds.append(np.asarray(speeds_rad_s))
-        return real(model, speeds_rad_s[[0, -1]], 4)  # two speeds, four modes: the plot, not the study
+        return real(model, speeds_rad_s[[-1]], 4)  # one speed, four modes: the plot, not the study
 
     monkeypatch.setattr(cli, "campbell", spy)
     target = tmp_path / "m.png"
