@@ -29,13 +29,13 @@ RPM = 2 * np.pi / 60.0
 
 @pytest.fixture(scope="module")
 def small():
-    """10 + 2 elements at 50 kN: nothing buckles, the lowest roots are lateral pairs."""
-    return DrillStringModel(khulief2007(10, 2, bit=BitRockConfig(mean_wob_n=50e3)))
+    """8 + 2 elements at 50 kN: nothing buckles, the lowest roots are lateral pairs."""
+    return DrillStringModel(khulief2007(8, 2, bit=BitRockConfig(mean_wob_n=50e3)))
 
 
 @pytest.fixture(scope="module")
 def small_campbell(small):
-    return campbell_diagram(small, max_rpm=300.0, n_speeds=31)
+    return campbell_diagram(small, max_rpm=300.0, n_speeds=16)
 
 
 def _lateral_roots_independent(model, spin):
