@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 import json
 import math
+import os
 import shutil
 import subprocess
 import sys
@@ -252,3 +253,20 @@ def test_modes_plot_announces_both_files_and_spans_0_to_300_rpm(tmp_path, monkey
     report = json.loads(text)
     assert report["files_written"] == [str(target), str(tmp_path / "m_campbell.png")]
     assert speeds[1][-1] * 60 / (2 * math.pi) == pytest.approx(400.0)
+
+
+def test_reproduce_announces_every_file_it_writes(tmp_path, monkeypatch):
+    import drill_env.reproduce as reproduce
+
+    def fake(out_dir, log=print, **kwargs):  # the CLI's wiring, not the figures (minutes)
+        os.makedirs(out_dir, exist_ok=True)
+        for name in ("fig03.png", "summary.json"):
+            Path(out_dir, name).write_text(name)
+        return {"wall_time_s": 0.0}
+
+    monkeypatch.setattr(reproduce, "reproduce_khulief2007", fake)
+    (tmp_path / "old.txt").write_text("left alone")
+    code, text = run_cli(["reproduce", "khulief2007", "--out", str(tmp_path), "--quick"])
+    assert code == 0
+    wrote = sorted(line[6:] for line in text.splitlines() if line.startswith("wrote "))
+    assert wrote == [str(tmp_path / "fig03.png"), str(tmp_path / "summary.json")]
