@@ -21,6 +21,9 @@ from .element import DOF_NAMES
 from .full_order import FullOrderSimulator
 from .metrics import DrillingMetrics, drilling_metrics
 from .reduced import ReducedOrderSimulator
+from ._numba_cache import install_compile_notice
+
+install_compile_notice()  # a CompileNotice warning when the first run compiles (cold cache); the CLI prints instead
 
 
 DIVERGENCE_LATERAL_M = 1.0
