@@ -38,6 +38,15 @@ def mode_title(index: int, kind: str, frequency_hz: float, growth_rate_1_s: floa
     return f"{index + 1}: {kind}\n{frequency_hz:.4g} Hz"
 
 
+def rayleigh_growth_rate_1_s(model: DrillStringModel, shape_free: np.ndarray) -> float:
+    """Growth rate sqrt(-R) (1/s) of a buckled shape from its Rayleigh quotient
+    R = Re(phi^H K phi) / Re(phi^H M phi) (rad^2/s^2) on the displacement part; exact for a
+    real buckled mode, and for a spinning one up to the (tiny) gyroscopic precession."""
+    phi = np.asarray(shape_free)[: model.n_dofs]
+    r = float(np.real(np.conj(phi) @ (model.K @ phi)) / np.real(np.conj(phi) @ (model.M @ phi)))
+    return float(np.sqrt(max(-r, 0.0)))
+
+
 def mode_shapes_figure(model: DrillStringModel, shapes: np.ndarray, frequencies_hz, kinds, max_modes: int = 6,
                        growth_rates_1_s=None) -> Figure:
     """The first ``max_modes`` mode shapes against height above the bit (m)."""
@@ -52,6 +61,8 @@ def mode_shapes_figure(model: DrillStringModel, shapes: np.ndarray, frequencies_
             ax.plot(nodal[:, DOF_NAMES.index(name)], height, marker=".", label=name)
         ax.axvline(0.0, color="0.7", lw=0.8)
         growth = None if growth_rates_1_s is None else float(growth_rates_1_s[j])
+        if growth is None and kinds[j] == "buckled":
+            growth = rayleigh_growth_rate_1_s(model, shapes[:, j])
         ax.set_title(mode_title(j, kinds[j], float(frequencies_hz[j]), growth), fontsize=9)
         ax.set_xlabel("normalised shape")
         ax.legend(fontsize=7)
@@ -62,8 +73,8 @@ def mode_shapes_figure(model: DrillStringModel, shapes: np.ndarray, frequencies_
 def plot_mode_shapes(model: DrillStringModel, shapes: np.ndarray, frequencies_hz, kinds, path: str, max_modes: int = 6,
                      growth_rates_1_s=None) -> list[str]:
     """Save the first ``max_modes`` mode shapes against height above the bit (m); buckled
-    modes are titled by their growth rate (1/s) when ``growth_rates_1_s`` is given.
-    Returns [path]."""
+    modes are titled by their growth rate (1/s): ``growth_rates_1_s`` when given, else
+    :func:`rayleigh_growth_rate_1_s` of the shape.  Returns [path]."""
     mode_shapes_figure(model, shapes, frequencies_hz, kinds, max_modes, growth_rates_1_s).savefig(path, dpi=110)
     return [path]
 

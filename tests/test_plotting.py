@@ -135,6 +135,9 @@ def test_buckled_modes_are_titled_by_growth_rate(tmp_path):
     for j in (0, 1):
         assert f"growth {np.sqrt(-lam[j]):.4g} 1/s" in titles[j] and "Hz" not in titles[j]
     assert f"{np.sqrt(lam[2]) / (2 * np.pi):.4g} Hz" in titles[2]
+    # without the growth rates (the call of older callers): from the shapes' Rayleigh quotient
+    fig = mode_shapes_figure(model, rm.shapes, rm.frequencies_hz, rm.kinds, 4)
+    assert f"growth {np.sqrt(-lam[0]):.4g} 1/s" in fig.axes[0].get_title()
     written = plot_modes(rm, str(tmp_path / "modes.png"), 4)
     assert written == [str(tmp_path / "modes.png")] and (tmp_path / "modes.png").stat().st_size > 0
 
