@@ -93,7 +93,7 @@ def test_trial_id_trains_with_the_trials_hyperparameters(tmp_path):
     storage = str(tmp_path / "opt.log")
     tiny = dict(env_kwargs={"max_episode_steps": 8}, hyperparams={"learning_starts": 8, "buffer_size": 100},
                 log_folder=tmp_path / "logs", verbose=0)
-    study = tr.optimize("sac", ENV_ID, n_trials=1, storage=storage, study_name="o", n_timesteps=16, eval_episodes=1,
+    study = sweep.optimize("sac", ENV_ID, n_trials=1, storage=storage, study_name="o", n_timesteps=16, eval_episodes=1,
                         n_evaluations=1, pruner="none", sampler="random", **tiny)
     params = study.trials[0].params
     run = tr.train("sac", ENV_ID, n_timesteps=16, storage=storage, study_name="o", trial_id=0, eval_freq=0,

@@ -21,9 +21,13 @@ last training episodes), its user attributes the seed, run folder and worker.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import math
 import os
 import socket
+import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 
@@ -52,6 +56,40 @@ def load_study(storage: str, study_name: str):
     import optuna
 
     return optuna.load_study(study_name=study_name, storage=open_storage(storage))
+
+
+def optimize(algo: str, env_id: str, n_trials: int = 10, max_total_trials: int | None = None,
+             storage: str | None = None, study_name: str | None = None, n_evaluations: int | None = None,
+             sampler: str = "tpe", pruner: str = "median", n_startup_trials: int = 10, n_timesteps: int | None = None,
+             n_envs: int | None = None, seed: int = 0, hyperparams=None, log_folder: str | os.PathLike = "logs",
+             eval_episodes: int | None = None, vec_env: str = "dummy", env_kwargs=None, hyperparams_file=None,
+             gym_packages: Sequence[str] = (), num_threads: int | None = 1, device: str = "cpu",
+             verbose: int = 1):
+    """RL Zoo's Optuna search (its samplers, pruners and ``TrialEvalCallback``) on a shared
+    storage; returns the study.  ``n_trials`` counts this worker's trials, ``max_total_trials``
+    the study's.  ``storage``: a journal file (``*.log``, the default
+    ``{log_folder}/optuna/{study_name}.log``) or a database URL (``sqlite:///f.db``,
+    ``postgresql://user:pw@host/db``); start the same call on more processes or machines
+    to share the trials.  ``vec_env="native"`` works in the trials too."""
+    import torch
+
+    from .train import _manager, _prepare
+
+    p = _prepare(algo, env_id, n_timesteps, n_envs, seed, hyperparams, None, eval_episodes, vec_env, env_kwargs,
+                 hyperparams_file, gym_packages)
+    study_name = study_name or f"{p['algo']}-{env_id.replace('/', '_')}"
+    storage = resolve_storage(storage, log_folder, study_name)
+    manager = _manager(p, env_id, None, log_folder, vec_env, gym_packages, seed, device, verbose, 0,
+                       optimize_hyperparameters=True, storage=storage, study_name=study_name, n_trials=n_trials,
+                       max_total_trials=max_total_trials, sampler=sampler, pruner=pruner,
+                       n_startup_trials=n_startup_trials, n_evaluations=n_evaluations)
+    if num_threads is not None:
+        torch.set_num_threads(num_threads)
+    with contextlib.redirect_stdout(sys.stdout if verbose >= 2 else io.StringIO()):
+        manager.setup_experiment()
+    with contextlib.redirect_stdout(sys.stdout if verbose >= 1 else io.StringIO()):
+        manager.hyperparameters_optimization()
+    return load_study(storage, study_name)
 
 
 def _run_value(run: Path) -> float:

@@ -1,52 +1,35 @@
 """Train a Stable-Baselines3 agent on a registered drill_env id: RL Baselines3 Zoo with the
 project's run layout, native vector env, env metrics and quiet output.
 
-Usage
------
 ::
 
     python -m training.train --algo ppo --env DrillEnv/SetPoint-v0 --vec-env native
     python -m training.train --algo sac --env DrillEnv/StickSlip-v0 -n 50000 \\
-        --hyperparams learning_rate=1.0e-3 "policy_kwargs=dict(net_arch=[128, 128])"
-    python -m training.train --algo ppo --env DrillEnv/StickSlip-v0 --env-kwargs randomize=True
-    # Optuna search (RL Zoo's samplers); start the same command on more processes / machines
+        --hyperparams learning_rate=1.0e-3 "policy_kwargs=dict(net_arch=[128, 128])" --env-kwargs randomize=True
+    # Optuna search with RL Zoo's samplers: start the same command on more processes / machines
     python -m training.train --algo ppo --env DrillEnv/StickSlip-v0 --optimize --n-trials 20 -n 100000 \\
         --storage logs/optuna/ppo.log --study-name ppo-stickslip
-    # seeds 0..4 of the default run, shared out between every worker started on the same study
+    # seeds 0..4 of the default run, shared out between all workers started on the same study
     python -m training.train --algo ppo --env DrillEnv/SetPoint-v0 --vec-env native --seeds 5
-
-or from Python: ``train("ppo", "DrillEnv/StickSlip-v0", n_timesteps=20_000)`` returns the run folder.
-
-The same files train with RL Zoo itself::
-
+    # the same files with RL Zoo alone
     python -m rl_zoo3.train --algo ppo --env DrillEnv/SetPoint-v0 --gym-packages drill_env \\
         --conf-file training/hyperparams/ppo.yml
 
-What this script adds to RL Zoo: ``--vec-env native`` (the id's native vector env, all
-training envs in one batch; with the same seed it runs the same episodes as ``dummy``), also
-in Optuna trials; the env's own metrics (``env/*`` in tensorboard: stick-slip severity,
-stick fraction, ROP, reward terms); the run layout and ``config.yml`` that
-``training.evaluate`` and ``agents.residual.load_policy`` read; a safe reader of
-hyperparameter strings (nothing is ``eval``-ed, unlike RL Zoo); multi-seed runs on an Optuna
-storage (``--seeds``); one progress bar whose total is the steps that will run, a compact
-line every tenth of the run (steps/s, mean return, mean SSI, last evaluation) and SB3's
-tables only with ``--verbose`` (``--verbose 0``: silent).
+From Python, ``train("ppo", "DrillEnv/StickSlip-v0", n_timesteps=20_000)`` returns the run folder.
 
-Hyperparameters: ``training/hyperparams/{algo}.yml`` (RL Zoo files keyed by env id, the
-``default`` entry for ids not listed); ``--hyperparams key=value`` overrides (values read by
-YAML, then :func:`~training.hparams.safe_literal`); ``--env-kwargs`` merged over the entry's
-``env_kwargs``.  The residual over a classical controller is the entry's
-``vec_env_wrapper: [{agents.residual.residual_vec_env: {base: z-torque, scale: [0.1, 1.0]}}]``
-(the older keys ``residual``, ``residual_scale``, ``residual_kwargs`` still work).
-Evaluation budgets per id are in ``training/hyperparams/project.yml``.
-
-Outputs: ``{log_folder}/{algo}/{env_id with "/" -> "_"}_{n}/`` with ``{env}.zip`` (final
-model), ``vecnormalize.pkl``, ``best_model.zip`` + ``best_vecnormalize.pkl``,
-``evaluations.npz``, ``checkpoints/`` (model + VecNormalize every ``--save-freq`` steps),
-``config.yml`` (hyperparameters, command, seed, versions, result), tensorboard and
-``progress.csv`` logs, Monitor files.  Frequencies count env steps of all envs together.
-Torch runs on one thread by default (``--num-threads``): twice as fast on 2 cores with these
-small networks.
+What this adds to RL Zoo (:mod:`training.zoo`): ``--vec-env native`` (all training envs in one
+batch; the same episodes as ``dummy`` for the same seed), also in Optuna trials; the env's
+metrics under ``env/`` in tensorboard (:mod:`training.callbacks`); the run folder
+``{log_folder}/{algo}/{env_id with / -> _}_{n}/`` (``{env}.zip``, ``vecnormalize.pkl``,
+``best_model.zip`` + ``best_vecnormalize.pkl``, ``evaluations.npz``, ``checkpoints/``,
+tensorboard and CSV logs, Monitor files) with the ``config.yml`` that ``training.evaluate``
+and ``agents.residual.load_policy`` read; hyperparameter strings read without ``eval``
+(:mod:`training.hparams`); ``--env-kwargs`` merged over the entry's; seeds on an Optuna
+storage (:mod:`training.sweep`); a progress bar whose total is the steps that will run, a
+compact line every tenth of the run, SB3's tables only with ``--verbose``.  Hyperparameters:
+``training/hyperparams/{algo}.yml`` (RL Zoo files keyed by env id, ``default`` for the others),
+evaluation budgets in ``training/hyperparams/project.yml``.  Frequencies count env steps of
+all envs together.  Torch runs on one thread by default (twice as fast on 2 cores here).
 """
 
 from __future__ import annotations
@@ -117,18 +100,12 @@ def check_env_id(env_id: str, gym_packages: Sequence[str] = ()) -> None:
                          f"drill_env registers {', '.join(ours)}")
 
 
-def make_env(env_id: str, gym_packages: Sequence[str] = (), **kwargs):
-    """``gym.make`` after importing drill_env (see :func:`training.zoo.make_env`)."""
-    from .zoo import make_env as _make_env
+def __getattr__(name: str):  # make_env, make_native_vec_env: from training.zoo (imports RL Zoo when used)
+    if name in ("make_env", "make_native_vec_env", "DrillExperimentManager"):
+        from . import zoo
 
-    return _make_env(env_id, gym_packages, **kwargs)
-
-
-def make_native_vec_env(*args, **kwargs):
-    """The id's native vector env as an SB3 VecEnv (see :func:`training.zoo.make_native_vec_env`)."""
-    from .zoo import make_native_vec_env as _make
-
-    return _make(*args, **kwargs)
+        return getattr(zoo, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _callbacks_module():
@@ -397,40 +374,6 @@ def train(algo: str, env_id: str, n_timesteps: int | None = None, n_envs: int | 
     return run_dir
 
 
-def optimize(algo: str, env_id: str, n_trials: int = 10, max_total_trials: int | None = None,
-             storage: str | None = None, study_name: str | None = None, n_evaluations: int | None = None,
-             sampler: str = "tpe", pruner: str = "median", n_startup_trials: int = 10, n_timesteps: int | None = None,
-             n_envs: int | None = None, seed: int = 0, hyperparams=None, log_folder: str | os.PathLike = "logs",
-             eval_episodes: int | None = None, vec_env: str = "dummy", env_kwargs=None, hyperparams_file=None,
-             gym_packages: Sequence[str] = (), num_threads: int | None = 1, device: str = "cpu",
-             verbose: int = 1):
-    """RL Zoo's Optuna search (its samplers, pruners and ``TrialEvalCallback``) on a shared
-    storage; returns the study.  ``n_trials`` counts this worker's trials, ``max_total_trials``
-    the study's.  ``storage``: a journal file (``*.log``, the default
-    ``{log_folder}/optuna/{study_name}.log``) or a database URL (``sqlite:///f.db``,
-    ``postgresql://user:pw@host/db``); start the same call on more processes or machines
-    to share the trials.  ``vec_env="native"`` works in the trials too."""
-    import torch
-
-    from .sweep import load_study, resolve_storage
-
-    p = _prepare(algo, env_id, n_timesteps, n_envs, seed, hyperparams, None, eval_episodes, vec_env, env_kwargs,
-                 hyperparams_file, gym_packages)
-    study_name = study_name or f"{p['algo']}-{env_id.replace('/', '_')}"
-    storage = resolve_storage(storage, log_folder, study_name)
-    manager = _manager(p, env_id, None, log_folder, vec_env, gym_packages, seed, device, verbose, 0,
-                       optimize_hyperparameters=True, storage=storage, study_name=study_name, n_trials=n_trials,
-                       max_total_trials=max_total_trials, sampler=sampler, pruner=pruner,
-                       n_startup_trials=n_startup_trials, n_evaluations=n_evaluations)
-    if num_threads is not None:
-        torch.set_num_threads(num_threads)
-    with contextlib.redirect_stdout(sys.stdout if verbose >= 2 else io.StringIO()):
-        manager.setup_experiment()
-    with contextlib.redirect_stdout(sys.stdout if verbose >= 1 else io.StringIO()):
-        manager.hyperparameters_optimization()
-    return load_study(storage, study_name)
-
-
 def _write_config(run_dir: Path, config: dict) -> None:
     with open(run_dir / "config.yml", "w") as f:
         yaml.safe_dump(config, f, sort_keys=False, default_flow_style=None)
@@ -495,6 +438,8 @@ def main(argv: Sequence[str] | None = None):
                   gym_packages=args.gym_packages, num_threads=args.num_threads or None, verbose=args.verbose)
     try:
         if args.optimize:
+            from .sweep import optimize
+
             return optimize(args.algo, args.env, n_trials=args.n_trials, max_total_trials=args.max_total_trials,
                             storage=args.storage, study_name=args.study_name, n_evaluations=args.n_evaluations,
                             sampler=args.sampler, pruner=args.pruner, n_startup_trials=args.n_startup_trials,
