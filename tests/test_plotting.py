@@ -153,3 +153,25 @@ def test_every_plot_function_returns_the_files_it_wrote(tmp_path, small, small_c
     for name, got in zip("abcd", paths):
         assert got == [str(tmp_path / f"{name}.png")]
         assert (tmp_path / f"{name}.png").stat().st_size > 1000
+
+
+@pytest.mark.slow
+def test_reproduce_quick_keeps_the_full_order_in_figs_3_to_5(tmp_path):
+    """``reproduce --quick``: 3 s transients with the full order, no full-order stick-slip."""
+    import json
+    import os
+
+    from drill_env.reproduce import QUICK_RESPONSE_S, reproduce_khulief2007
+
+    summary = reproduce_khulief2007(str(tmp_path), quick=True, log=lambda msg: None)
+    assert summary["quick"] and summary["response_duration_s"] == QUICK_RESPONSE_S
+    assert summary["full_order_responses"] and not summary["full_order_stick_slip"]
+    for key in ("fig03", "fig04", "fig05"):
+        entry = summary["figures"][key]
+        assert entry["full_max_abs_v_m"] > 0
+        assert any(k.endswith("_rms_error_vs_full") for k in entry)
+    files = summary["files"]
+    assert files[-1] == str(tmp_path / "summary.json") and len(files) == 15  # figs 3-16 and the summary
+    assert all(os.path.getsize(f) > 0 for f in files)
+    with open(files[-1]) as fh:
+        assert json.load(fh)["files"] == files
