@@ -86,12 +86,14 @@ class FullOrderSimulator:
         self.K = model.K.toarray()
         if isinstance(filter_cutoff_hz, str):
             if filter_cutoff_hz != "auto":
-                raise ValueError(f"filter_cutoff_hz must be a frequency > 0 (Hz), None or 'auto', got {filter_cutoff_hz!r}")
+                raise ValueError("filter_cutoff_hz must be a frequency > 0 (Hz), None or 'auto', "
+                                 f"got {filter_cutoff_hz!r}")
             filter_cutoff_hz = FILTER_CUTOFF_HZ if d.options.bit_rock else None
         if filter_cutoff_hz is not None:
             filter_cutoff_hz = float(filter_cutoff_hz)
             if not (math.isfinite(filter_cutoff_hz) and filter_cutoff_hz > 0.0):
-                raise ValueError(f"filter_cutoff_hz must be a finite frequency > 0 (Hz), None or 'auto', got {filter_cutoff_hz!r}")
+                raise ValueError("filter_cutoff_hz must be a finite frequency > 0 (Hz), None or 'auto', "
+                                 f"got {filter_cutoff_hz!r}")
         zeta_f = float(filter_damping_ratio)
         if not (math.isfinite(zeta_f) and 0.0 < zeta_f < 1.0):
             raise ValueError(f"filter_damping_ratio must be in (0, 1), got {filter_damping_ratio!r}")

@@ -142,7 +142,8 @@ def campbell_figure(branches: CampbellBranches, title: str = "Campbell diagram",
         if b.rank in bwd and shown < split_pairs:
             split = b.frequencies_hz - bwd[b.rank].frequencies_hz
             ok = split > 1e-9 * b.frequencies_hz  # zero spin: no split (round-off only)
-            ax_split.plot(rpm[ok], split[ok], lw=1.0, label=f"pair {b.rank + 1} ({np.nanmean(b.frequencies_hz):.3g} Hz)")
+            label = f"pair {b.rank + 1} ({np.nanmean(b.frequencies_hz):.3g} Hz)"
+            ax_split.plot(rpm[ok], split[ok], lw=1.0, label=label)
             shown += 1
     if shown:
         ax_split.set_yscale("log")
@@ -182,7 +183,10 @@ def plot_campbell(diagram, path: str, title: str = "Campbell diagram") -> list[s
     column by column, as before)."""
     if isinstance(diagram, DrillStringModel):
         diagram = campbell_diagram(diagram)
-    fig = campbell_figure(diagram, title) if isinstance(diagram, CampbellBranches) else _legacy_campbell_figure(diagram, title)
+    if isinstance(diagram, CampbellBranches):
+        fig = campbell_figure(diagram, title)
+    else:
+        fig = _legacy_campbell_figure(diagram, title)
     fig.savefig(path, dpi=110)
     return [path]
 

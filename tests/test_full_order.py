@@ -201,7 +201,8 @@ def test_filter_leaves_the_damped_stick_slip_unchanged():
 def test_filtered_undamped_stick_slip_converges_with_the_mesh():
     # undamped: unfiltered, the 20 + 4 mesh's limit cycle carries chatter at its top
     # torsional modes (28 Hz) and a peak bit speed of 32.3 rad/s; filtered, 20 + 4 and
-    # 40 + 8 agree.  Measured in a 60 s run (t >= 30 s), before the one-mean-WOB change: peak 26.250 vs 26.368 rad/s (0.45 %),
+    # 40 + 8 agree.  Measured in a 60 s run (t >= 30 s), before the one-mean-WOB change:
+    # peak 26.250 vs 26.368 rad/s (0.45 %),
     # mean TOB 5669.8 vs 5664.7 N m (0.09 %), SSI 1.1375 vs 1.1406 (0.3 %).
     # Tolerances: peak 2 %, TOB 1 %, SSI 2 %.  ~3 + 10 min.
     (p20, tob20, ssi20), (p40, tob40, ssi40) = (_kicked_stick_slip(_drilling(mesh, 0.0), True, 30.0, 10.0)

@@ -79,7 +79,8 @@ def test_campbell_crossing_is_where_the_1x_line_meets_the_branch(small, small_ca
     # the branches are (nearly) flat and start above the line: every lateral root of this whirl
     # below the line's top frequency at 300 rpm is crossed exactly once
     top = 300.0 * RPM
-    below = [f for f, is_fwd in _lateral_roots_independent(small, top) if is_fwd == (whirl == "forward") and f < top / (2 * np.pi)]
+    below = [f for f, is_fwd in _lateral_roots_independent(small, top)
+             if is_fwd == (whirl == "forward") and f < top / (2 * np.pi)]
     assert len([c for c in cb.crossings if c.whirl == whirl]) == len(below) > 2
 
 
