@@ -40,7 +40,9 @@ All functions accept NumPy arrays (any shape) and broadcast.  The laws themselve
 NumPy ufuncs compiled by Numba (``*_law``), so that the reduced-order kernel
 (:mod:`drill_env.kernels`) and the NumPy code call the very same functions; the
 config-taking functions are thin wrappers.  ``wob_law`` takes the law as a float code
-(:data:`WOB_LAW_MEAN_W0`, :data:`WOB_LAW_AS_PRINTED`; :func:`wob_law_code`).
+(:data:`WOB_LAW_MEAN_W0`, :data:`WOB_LAW_AS_PRINTED`; :func:`wob_law_code`); the default
+law is computed as eq. 18 about W0 - k_f x0, rectified (:func:`eq18_law`), so that it and
+the printed law share their arithmetic (the printed law's is what it always was).
 """
 
 from __future__ import annotations
@@ -84,14 +86,26 @@ def friction_profile_slope(speed_rad_s, alpha1, alpha2):
     return sech * sech + alpha1 * (1.0 - alpha2 * w2) / (1.0 + alpha2 * w2) ** 2
 
 
+@vectorize(["float64(float64, float64, float64, float64)"], cache=True)
+def eq18_law(bit_angle_rad, mean_wob_n, formation_stiffness_n_m, depth_of_cut_m):
+    """Eq. 18 as printed, W0 + k_f x0 (1 - sin phi_bit) (N): the building block of both laws
+    (the kernels evaluate the default law as this law about W0 - k_f x0, rectified, so that
+    the printed law's arithmetic there is exactly what it always was)."""
+    return mean_wob_n + formation_stiffness_n_m * depth_of_cut_m * (1.0 - math.sin(bit_angle_rad))
+
+
 @vectorize(["float64(float64, float64, float64, float64, float64)"], cache=True)
 def wob_law(bit_angle_rad, mean_wob_n, formation_stiffness_n_m, depth_of_cut_m, law_code):
     """WOB (N): max(W0 - k_f x0 sin phi_bit, 0) (law_code 0, "mean-w0") or
-    W0 + k_f x0 (1 - sin phi_bit) (law_code 1, "eq18-as-printed").  NaN stays NaN."""
-    if law_code == 1.0:
-        return mean_wob_n + formation_stiffness_n_m * depth_of_cut_m * (1.0 - math.sin(bit_angle_rad))
-    wob = mean_wob_n - formation_stiffness_n_m * depth_of_cut_m * math.sin(bit_angle_rad)
-    return 0.0 if wob < 0.0 else wob
+    W0 + k_f x0 (1 - sin phi_bit) (law_code 1, "eq18-as-printed").
+
+    Evaluated as eq. 18 about the shifted mean W0 - (1 - law_code) k_f x0, rectified with
+    (w + |w|) / 2 (exact for w >= 0, so the printed law is bit for bit the old formula; NaN
+    stays NaN); the kernels use the same arithmetic."""
+    amplitude = formation_stiffness_n_m * depth_of_cut_m
+    wob = (mean_wob_n - amplitude * (1.0 - law_code)) + formation_stiffness_n_m * depth_of_cut_m * (
+        1.0 - math.sin(bit_angle_rad))
+    return 0.5 * (wob + abs(wob))
 
 
 @vectorize(["float64(float64, float64, float64, float64, float64, float64)"], cache=True)

@@ -30,7 +30,7 @@ import math
 import numpy as np
 from numba import literally, njit, prange
 
-from .bit_rock import rop_law, tob_law, wob_law
+from .bit_rock import eq18_law, rop_law, tob_law
 from .drive import drawworks_step_law, integrator_rate_law, motor_torque_law
 from .wall import wall_node
 
@@ -152,6 +152,7 @@ def _tile_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, lam, ptr, id
     literally(w)  # compiled per tile width: the loops over the strings have a constant length
     m = lam.shape[0]
     rd = row0[M_READ]
+    mean_law = 1.0 - float(fl[F_WOB_LAW])  # 1: the default law's shift of W0 by k_f x0; 0: none
     for i in range(m):
         c = const_force[i] if fl[F_CONST_FORCE] else 0.0
         for b in range(w):
@@ -164,8 +165,11 @@ def _tile_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, lam, ptr, id
         tob = 0.0
         dw = 0.0
         if fl[F_BIT_ROCK]:
-            wob = wob_law(fr[b] + stage * omega * sct[S_DT, b] + s1[b], wa[b], sct[S_KF, b], sct[S_X0, b],
-                          float(fl[F_WOB_LAW]))
+            # the WOB law (bit_rock.wob_law): eq. 18 about W0 - k_f x0 (default law) or W0 (printed law),
+            # rectified; no branch, so that the printed law compiles to its old arithmetic
+            wob = eq18_law(fr[b] + stage * omega * sct[S_DT, b] + s1[b], wa[b] - sct[S_KF, b] * sct[S_X0, b] * mean_law,
+                           sct[S_KF, b], sct[S_X0, b])
+            wob = 0.5 * (wob + abs(wob))
             tob = tob_law(wob, omega + s2[b], sct[S_MU, b], sct[S_R, b], sct[S_A1, b], sct[S_A2, b])
             dw = wob - wa[b]  # the applied set point itself shifts the static field (kw term, hook load)
         top_speed = omega + s3[b]
@@ -241,6 +245,7 @@ def _tile_record(X, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, va
     ones dead (their later records are NaN)."""
     literally(w)
     rd = row0[M_READ]
+    mean_law = 1.0 - float(fl[F_WOB_LAW])
     _row_dot(ptr, idx, val, rd + R_BIT_PHI, X, 0, s1, w)
     _row_dot(ptr, idx, val, rd + R_BIT_PHI, X, m, s2, w)
     _row_dot(ptr, idx, val, rd + R_TOP_PHI, X, m, s3, w)
@@ -277,7 +282,8 @@ def _tile_record(X, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, va
         tob = 0.0
         rop = 0.0
         if fl[F_BIT_ROCK]:
-            wob = wob_law(bit_angle, wa[b], sct[S_KF, b], sct[S_X0, b], float(fl[F_WOB_LAW]))
+            wob = eq18_law(bit_angle, wa[b] - sct[S_KF, b] * sct[S_X0, b] * mean_law, sct[S_KF, b], sct[S_X0, b])
+            wob = 0.5 * (wob + abs(wob))
             tob = tob_law(wob, bit_speed, sct[S_MU, b], sct[S_R, b], sct[S_A1, b], sct[S_A2, b])
             rop = rop_law(wob, bit_speed, sct[S_X0, b], sct[S_W0_ROP, b])
         top_speed = omega + s3[b]

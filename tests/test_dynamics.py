@@ -724,3 +724,60 @@ def test_top_drive_can_start_at_another_speed_than_the_frame():
     with pytest.raises(ValueError, match="rotary table"):
         ReducedOrderSimulator(StringDynamics(khulief2007(), SimulationOptions(coupling=False))).initial_state(
             speed_rad_s=target)
+
+
+# ------------------------------------------------------------ WOB law (issue 11, item 3)
+def _law_config(law, **bit):
+    return khulief2007(bit=BitRockConfig(wob_law=law, **bit))
+
+
+@pytest.mark.parametrize("law", ["mean-w0", "eq18-as-printed"])
+def test_recorded_wob_and_rop_follow_the_configured_law(law):
+    # the kernel's records against the laws written out here, from the recorded bit angle
+    # and speed (reference WOB 80 kN, so that the two ROP references differ)
+    cfg = _law_config(law, reference_wob_n=80e3)
+    res = simulate(cfg, SimulationOptions(), duration_s=3.0, sample_dt_s=0.02, settle_s=0.0)
+    s = res.signals
+    w0, amp = 100e3, 25e6 * 1e-3
+    phi = s["bit_angle_rad"]
+    if law == "mean-w0":
+        wob, ref = np.maximum(w0 - amp * np.sin(phi), 0.0), 80e3
+    else:
+        wob, ref = w0 + amp * (1.0 - np.sin(phi)), w0
+    np.testing.assert_allclose(s["wob_n"], wob, rtol=1e-9)
+    rop = 1e-3 * wob / ref * np.maximum(s["bit_speed_rad_s"], 0.0) / (2 * math.pi)
+    np.testing.assert_allclose(s["rop_m_s"], rop, rtol=1e-9, atol=1e-15)
+
+
+def test_rop_is_not_zero_at_zero_w0_with_the_default_law():
+    # W0 = 0: the default law still presses for half a revolution, max(-kf x0 sin phi, 0),
+    # and the bit drills; the printed law's ROP reference is W0 = 0, so it drills nothing
+    opts = SimulationOptions()
+    new = simulate(_law_config("mean-w0", mean_wob_n=0.0), opts, duration_s=2.0, sample_dt_s=0.02)
+    assert np.all(new.signals["wob_n"] >= 0.0)
+    assert new.signals["wob_n"].max() == pytest.approx(25e3, rel=0.01)
+    assert new.signals["rop_m_s"].max() > 0.0
+    old = simulate(_law_config("eq18-as-printed", mean_wob_n=0.0), opts, duration_s=2.0, sample_dt_s=0.02)
+    np.testing.assert_array_equal(old.signals["rop_m_s"], 0.0)
+
+
+def test_default_law_mean_wob_is_w0_and_mean_tob_matches_mu_w0_r_xi():
+    # The 120 s default case in full stick-slip (statistics over t >= 40 s).  The law's WOB
+    # averaged over the bit's rotation (weighted by d phi_bit) is W0 = 100 kN, the W0 of the
+    # stiffness.  (Its time mean is larger, 104.8 kN: the bit lingers where the WOB is high.)
+    # Mean TOB against mu_k W0 R <xi(bit speed)>: 4656 vs 4477 N m measured; they differ by
+    # the correlation of the WOB fluctuation with the speed, 4 %.  The paper reports about
+    # 5 kN m (the printed law's 125 kN mean gives 5.8 kN m).
+    res = simulate(khulief2007(), SimulationOptions(), duration_s=120.0, settle_s=40.0)
+    assert not res.lateral_diverged
+    w = res.window()
+    s = {k: v[w] for k, v in res.signals.items()}
+    assert stick_slip_severity(s["bit_speed_rad_s"]) > 1.0
+    dphi = np.diff(s["bit_angle_rad"])
+    angle_mean = float(np.sum(s["wob_n"][:-1] * dphi) / np.sum(dphi))
+    assert angle_mean == pytest.approx(100e3, rel=0.005)
+    b = res.config.bit
+    xi = np.tanh(s["bit_speed_rad_s"]) + b.alpha1 * s["bit_speed_rad_s"] / (1 + b.alpha2 * s["bit_speed_rad_s"] ** 2)
+    assert float(s["tob_n_m"].mean()) == pytest.approx(b.friction_coefficient * 100e3 * b.friction_radius_m * xi.mean(),
+                                                       rel=0.06)
+    assert 4000.0 < float(s["tob_n_m"].mean()) < 5200.0
