@@ -188,7 +188,7 @@ def _drilling(mesh, zeta):
 def test_filter_leaves_the_damped_stick_slip_unchanged():
     # 0.5 % damping (the default): the filter raises the damping of the modes above 9 Hz
     # from 0.5 % to 2 %.  Measured in a 60 s run (t >= 30 s): mean TOB 4637.785 vs 4637.781 N m,
-    # peak bit speed 26.0513 vs 26.0525 rad/s.  ~2 x 2 min.
+    # peak bit speed 26.0513 vs 26.0525 rad/s.  ~2 x 1.5 min on an idle core.
     dyn = _drilling((20, 4), 0.005)
     (p_f, tob_f, ssi_f), (p_0, tob_0, ssi_0) = (_kicked_stick_slip(dyn, f, 30.0, 10.0) for f in (True, False))
     assert ssi_0 > 0.8
@@ -199,12 +199,12 @@ def test_filter_leaves_the_damped_stick_slip_unchanged():
 
 @pytest.mark.slow
 def test_filtered_undamped_stick_slip_converges_with_the_mesh():
-    # undamped: unfiltered, the 20 + 4 mesh's limit cycle carries chatter at its top
-    # torsional modes (28 Hz) and a peak bit speed of 32.3 rad/s; filtered, 20 + 4 and
-    # 40 + 8 agree.  Measured in a 60 s run (t >= 30 s), before the one-mean-WOB change:
-    # peak 26.250 vs 26.368 rad/s (0.45 %),
-    # mean TOB 5669.8 vs 5664.7 N m (0.09 %), SSI 1.1375 vs 1.1406 (0.3 %).
-    # Tolerances: peak 2 %, TOB 1 %, SSI 2 %.  ~3 + 10 min.
+    # undamped: unfiltered, the 20 + 4 mesh's limit cycle grows chatter at its top
+    # torsional modes (28 Hz); filtered, 20 + 4 and 40 + 8 agree.  Measured as tested (30 s, t >= 10 s): peak 26.184 vs 26.262 rad/s
+    # (0.3 %), mean TOB 4477.8 vs 4477.2 N m (0.01 %), SSI 1.1851 vs 1.1839 (0.1 %); in a 60 s
+    # run before the one-mean-WOB change (t >= 30 s): peak 26.250 vs 26.368 rad/s (0.45 %),
+    # mean TOB 5669.8 vs 5664.7 N m (0.09 %), while the unfiltered 20 + 4 peaked at 32.3 rad/s.
+    # Tolerances: peak 2 %, TOB 1 %, SSI 2 %.  ~1.5 + 3.5 min on an idle core.
     (p20, tob20, ssi20), (p40, tob40, ssi40) = (_kicked_stick_slip(_drilling(mesh, 0.0), True, 30.0, 10.0)
                                                for mesh in ((20, 4), (40, 8)))
     assert ssi20 > 0.8
