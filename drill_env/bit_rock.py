@@ -41,8 +41,9 @@ NumPy ufuncs compiled by Numba (``*_law``), so that the reduced-order kernel
 (:mod:`drill_env.kernels`) and the NumPy code call the very same functions; the
 config-taking functions are thin wrappers.  ``wob_law`` takes the law as a float code
 (:data:`WOB_LAW_MEAN_W0`, :data:`WOB_LAW_AS_PRINTED`; :func:`wob_law_code`); the default
-law is computed as eq. 18 about W0 - k_f x0, rectified (:func:`eq18_law`), so that it and
-the printed law share their arithmetic (the printed law's is what it always was).
+law is computed as eq. 18 minus k_f x0, clipped (:func:`eq18_law`, :func:`shifted_wob_law`),
+so that it and the printed law share their arithmetic (the printed law's, with a shift of
+exactly 0, is what it always was: the v0 environments are bit for bit unchanged).
 """
 
 from __future__ import annotations
@@ -88,10 +89,21 @@ def friction_profile_slope(speed_rad_s, alpha1, alpha2):
 
 @vectorize(["float64(float64, float64, float64, float64)"], cache=True)
 def eq18_law(bit_angle_rad, mean_wob_n, formation_stiffness_n_m, depth_of_cut_m):
-    """Eq. 18 as printed, W0 + k_f x0 (1 - sin phi_bit) (N): the building block of both laws
-    (the kernels evaluate the default law as this law about W0 - k_f x0, rectified, so that
-    the printed law's arithmetic there is exactly what it always was)."""
+    """Eq. 18 as printed, W0 + k_f x0 (1 - sin phi_bit) (N): the building block of both laws."""
     return mean_wob_n + formation_stiffness_n_m * depth_of_cut_m * (1.0 - math.sin(bit_angle_rad))
+
+
+@vectorize(["float64(float64, float64)"], cache=True)
+def shifted_wob_law(eq18_wob_n, shift_n):
+    """eq18_wob - shift, clipped at 0 (N; NaN stays NaN): the default law is eq. 18 shifted
+    down by k_f x0, the printed law is eq. 18 with shift 0 (exact: its arithmetic is the old one)."""
+    wob = eq18_wob_n - shift_n
+    return 0.0 if wob < 0.0 else wob
+
+
+def wob_shift_n(config: BitRockConfig) -> float:
+    """The shift of :func:`shifted_wob_law` (N): k_f x0 for the default law, 0 for the printed one."""
+    return 0.0 if config.wob_law == "eq18-as-printed" else config.formation_stiffness_n_m * config.depth_of_cut_m
 
 
 @vectorize(["float64(float64, float64, float64, float64, float64)"], cache=True)
@@ -99,13 +111,11 @@ def wob_law(bit_angle_rad, mean_wob_n, formation_stiffness_n_m, depth_of_cut_m, 
     """WOB (N): max(W0 - k_f x0 sin phi_bit, 0) (law_code 0, "mean-w0") or
     W0 + k_f x0 (1 - sin phi_bit) (law_code 1, "eq18-as-printed").
 
-    Evaluated as eq. 18 about the shifted mean W0 - (1 - law_code) k_f x0, rectified with
-    (w + |w|) / 2 (exact for w >= 0, so the printed law is bit for bit the old formula; NaN
-    stays NaN); the kernels use the same arithmetic."""
-    amplitude = formation_stiffness_n_m * depth_of_cut_m
-    wob = (mean_wob_n - amplitude * (1.0 - law_code)) + formation_stiffness_n_m * depth_of_cut_m * (
-        1.0 - math.sin(bit_angle_rad))
-    return 0.5 * (wob + abs(wob))
+    Evaluated as eq. 18 minus (1 - law_code) k_f x0, clipped at 0 (NaN stays NaN), the
+    arithmetic of the kernels (:func:`eq18_law`, :func:`shifted_wob_law`)."""
+    wob = mean_wob_n + formation_stiffness_n_m * depth_of_cut_m * (1.0 - math.sin(bit_angle_rad))
+    wob = wob - formation_stiffness_n_m * depth_of_cut_m * (1.0 - law_code)
+    return 0.0 if wob < 0.0 else wob
 
 
 @vectorize(["float64(float64, float64, float64, float64, float64, float64)"], cache=True)

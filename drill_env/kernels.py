@@ -30,19 +30,19 @@ import math
 import numpy as np
 from numba import literally, njit, prange
 
-from .bit_rock import eq18_law, rop_law, tob_law
+from .bit_rock import eq18_law, rop_law, shifted_wob_law, tob_law
 from .drive import drawworks_step_law, integrator_rate_law, motor_torque_law
 from .wall import wall_node
 
 # indices into the scalar parameter array (one row per string)
+# (S_W0_ROP: the ROP law's reference WOB; S_WOB_SHIFT: the WOB law's shift, bit_rock.wob_shift_n)
 (S_OMEGA, S_W0_STATIC, S_KF, S_X0, S_MU, S_R, S_A1, S_A2, S_W0_ROP, S_KP, S_KI, S_TMAX, S_WMAX,
- S_WALL_K, S_WALL_MU, S_WALL_VREG, S_DW_TAU, S_DW_RATE, S_DT, S_HOOK0) = range(20)
-N_SCALARS = 20
+ S_WALL_K, S_WALL_MU, S_WALL_VREG, S_DW_TAU, S_DW_RATE, S_DT, S_HOOK0, S_WOB_SHIFT) = range(21)
+N_SCALARS = 21
 # indices into the switch array: F_SUBSTEPS is the number of integrator steps per requested
-# step (>= 1; S_DT is the integrator's own step), F_WOB_LAW the code of the WOB law
-# (drill_env.bit_rock.wob_law: 0 "mean-w0", 1 "eq18-as-printed")
-F_BIT_ROCK, F_LATERAL, F_TOP_DRIVE, F_WALL, F_COUPLING, F_CONST_FORCE, F_SUBSTEPS, F_WOB_LAW = range(8)
-N_FLAGS = 8
+# step (>= 1; S_DT is the integrator's own step)
+F_BIT_ROCK, F_LATERAL, F_TOP_DRIVE, F_WALL, F_COUPLING, F_CONST_FORCE, F_SUBSTEPS = range(7)
+N_FLAGS = 7
 N_SIGNALS = 10  # order of drill_env.dynamics.SIGNALS
 # matrices of the CSR pool (KernelOperators.matrix_row0 index)
 M_E, M_F1, M_F2DT, M_DAMP, M_KW, M_PV, M_PW, M_PPHI, M_READ = range(9)
@@ -152,7 +152,6 @@ def _tile_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, lam, ptr, id
     literally(w)  # compiled per tile width: the loops over the strings have a constant length
     m = lam.shape[0]
     rd = row0[M_READ]
-    mean_law = 1.0 - float(fl[F_WOB_LAW])  # 1: the default law's shift of W0 by k_f x0; 0: none
     for i in range(m):
         c = const_force[i] if fl[F_CONST_FORCE] else 0.0
         for b in range(w):
@@ -165,11 +164,9 @@ def _tile_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, lam, ptr, id
         tob = 0.0
         dw = 0.0
         if fl[F_BIT_ROCK]:
-            # the WOB law (bit_rock.wob_law): eq. 18 about W0 - k_f x0 (default law) or W0 (printed law),
-            # rectified; no branch, so that the printed law compiles to its old arithmetic
-            wob = eq18_law(fr[b] + stage * omega * sct[S_DT, b] + s1[b], wa[b] - sct[S_KF, b] * sct[S_X0, b] * mean_law,
-                           sct[S_KF, b], sct[S_X0, b])
-            wob = 0.5 * (wob + abs(wob))
+            # the WOB law (bit_rock.wob_law): eq. 18 minus the law's shift (k_f x0 or exactly 0), clipped
+            wob = shifted_wob_law(eq18_law(fr[b] + stage * omega * sct[S_DT, b] + s1[b], wa[b], sct[S_KF, b], sct[S_X0, b]),
+                                  sct[S_WOB_SHIFT, b])
             tob = tob_law(wob, omega + s2[b], sct[S_MU, b], sct[S_R, b], sct[S_A1, b], sct[S_A2, b])
             dw = wob - wa[b]  # the applied set point itself shifts the static field (kw term, hook load)
         top_speed = omega + s3[b]
@@ -245,7 +242,6 @@ def _tile_record(X, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, va
     ones dead (their later records are NaN)."""
     literally(w)
     rd = row0[M_READ]
-    mean_law = 1.0 - float(fl[F_WOB_LAW])
     _row_dot(ptr, idx, val, rd + R_BIT_PHI, X, 0, s1, w)
     _row_dot(ptr, idx, val, rd + R_BIT_PHI, X, m, s2, w)
     _row_dot(ptr, idx, val, rd + R_TOP_PHI, X, m, s3, w)
@@ -282,8 +278,7 @@ def _tile_record(X, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, va
         tob = 0.0
         rop = 0.0
         if fl[F_BIT_ROCK]:
-            wob = eq18_law(bit_angle, wa[b] - sct[S_KF, b] * sct[S_X0, b] * mean_law, sct[S_KF, b], sct[S_X0, b])
-            wob = 0.5 * (wob + abs(wob))
+            wob = shifted_wob_law(eq18_law(bit_angle, wa[b], sct[S_KF, b], sct[S_X0, b]), sct[S_WOB_SHIFT, b])
             tob = tob_law(wob, bit_speed, sct[S_MU, b], sct[S_R, b], sct[S_A1, b], sct[S_A2, b])
             rop = rop_law(wob, bit_speed, sct[S_X0, b], sct[S_W0_ROP, b])
         top_speed = omega + s3[b]

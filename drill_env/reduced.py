@@ -59,7 +59,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
 from . import kernels
-from .bit_rock import rop_reference_wob_n, wob_law_code
+from .bit_rock import rop_reference_wob_n, wob_shift_n
 from .dynamics import SIGNALS, StringDynamics, control_mode_code
 
 PARALLEL_MIN_ROWS = 2 * kernels.TILE  # batches from this size are spread over threads
@@ -294,6 +294,7 @@ class ReducedOrderSimulator:
         sc[kernels.S_DW_RATE] = dw.rate_limit_n_s
         sc[kernels.S_DT] = self.internal_dt_s  # the integrator's step (sub-cycling)
         sc[kernels.S_HOOK0] = d.model.gravity.hook_load_n
+        sc[kernels.S_WOB_SHIFT] = wob_shift_n(b)  # the WOB law (bit_rock.wob_law)
         fl = np.zeros(kernels.N_FLAGS, dtype=np.int64)
         fl[kernels.F_BIT_ROCK] = d.options.bit_rock
         fl[kernels.F_LATERAL] = self.has_lateral
@@ -302,7 +303,6 @@ class ReducedOrderSimulator:
         fl[kernels.F_COUPLING] = self.coupling
         fl[kernels.F_CONST_FORCE] = self.constant_force is not None
         fl[kernels.F_SUBSTEPS] = self.substeps
-        fl[kernels.F_WOB_LAW] = int(wob_law_code(b))
         const = self.constant_force if self.constant_force is not None else np.zeros(self.n_modes)
         c = np.ascontiguousarray
         rows, cols = kernels.sparse_rows, kernels.sparse_columns
