@@ -91,8 +91,9 @@ class SimulationOptions:
         the stiffness of the explicit bit friction; 1 for the default 4 modes per kind, 3
         for 16).  Default 0.02: at the 120 s default case (statistics over t >= 40 s) the
         mean TOB of 4, 8 and 16 modes per kind (4656, 4658, 4659 N m) agrees to 0.05 % with
-        16 modes at 0.0025 s, and SSI to 0.2 %.  (Before sub-cycling, 8 and 16 modes drifted
-        by +7 % and +12 % at 0.02 s.)
+        the full order (4659 N m) and with 16 modes at 0.0025 s, and SSI (1.164, 1.166,
+        1.166) to 0.2 % (full order 1.166).  (Before sub-cycling, 8 and 16 modes drifted by
+        +7 % and +12 % in mean TOB at 0.02 s.)
     rtol : float
         Relative tolerance of the full-order integrator.
     initial_lateral_offset_m : float
