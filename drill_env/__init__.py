@@ -74,15 +74,21 @@ def _register_envs() -> None:
     # max_episode_steps=N) still adds a TimeLimit of N steps on top.
     common = {"entry_point": "drill_env.envs:StickSlipEnv", "vector_entry_point": "drill_env.envs:StickSlipVectorEnv"}
     set_point = {"task": "set-point", "randomize": True}
-    ids = {
+    families = {
         # the ROP task (reward pays for ROP; absolute action ranges)
-        "DrillEnv/StickSlip-v0": {},
-        "DrillEnv/StickSlipTorque-v0": {"control_mode": "torque"},
-        "DrillEnv/StickSlipSurface-v0": {"observe": "surface", "sensor_noise": 0.01},
+        "DrillEnv/StickSlip": {},
+        "DrillEnv/StickSlipTorque": {"control_mode": "torque"},
+        "DrillEnv/StickSlipSurface": {"observe": "surface", "sensor_noise": 0.01},
         # the set-point task: hold the driller's set points without stick-slip, at drive rate
-        "DrillEnv/SetPoint-v0": dict(set_point),
-        "DrillEnv/SetPointSurface-v0": dict(set_point, observe="surface"),
+        "DrillEnv/SetPoint": dict(set_point),
+        "DrillEnv/SetPointSurface": dict(set_point, observe="surface"),
     }
+    # v0: the WOB law as eq. 18 is printed (mean W0 + k_f x0), pinned so that v0 results and
+    # the models trained on them hold; v1: the time-mean WOB is W0, as in the stiffness.
+    # The version history is in StickSlipEnv's docstring.
+    versions = {"v0": {"wob_law": "eq18-as-printed"}, "v1": {"wob_law": "mean-w0"}}
+    ids = {f"{family}-{version}": dict(kwargs, **pinned)
+           for version, pinned in versions.items() for family, kwargs in families.items()}
     for env_id, kwargs in ids.items():
         if env_id not in registry:
             register(id=env_id, kwargs=kwargs, **common)

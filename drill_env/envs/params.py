@@ -8,7 +8,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..config import DrillStringConfig, khulief2007
+from ..config import WOB_LAW_CHOICES, DrillStringConfig, khulief2007
 
 RPM = 2.0 * math.pi / 60.0
 SPEED_NOMINAL_RAD_S = 110.0 * RPM
@@ -137,6 +137,7 @@ class StickSlipParams:
     reward_wob: float = 0.1
     reward_twist_off: float = 2.0
     warmup_jitter_s: float | None = None
+    wob_law: str | None = None
     config: DrillStringConfig | None = field(default=None, compare=False)
 
     def __post_init__(self):
@@ -147,6 +148,13 @@ class StickSlipParams:
         base = self.config if self.config is not None else khulief2007()
         if not isinstance(base, DrillStringConfig):
             raise ValueError(f"config must be a DrillStringConfig, got {type(base).__name__}")
+        # the bit's WOB law: None keeps the config's (BitRockConfig.wob_law, "mean-w0" by default);
+        # the v0 ids pin "eq18-as-printed" so that their results and the models trained on them hold
+        if self.wob_law is not None:
+            if not isinstance(self.wob_law, str) or self.wob_law not in WOB_LAW_CHOICES:
+                raise ValueError(f"wob_law must be one of {WOB_LAW_CHOICES} or None, got {self.wob_law!r}")
+            base = base.with_changes(bit=replace(base.bit, wob_law=self.wob_law))
+        set_("wob_law", base.bit.wob_law)
         # the drive's limits bound the speed and torque ranges
         max_rpm = round(base.top_drive.max_speed_rad_s / RPM, 9)  # rpm, without the round-off of RPM
         max_torque = base.top_drive.max_torque_n_m

@@ -274,6 +274,8 @@ class StickSlipEnv(ParamsView, gym.Env):
     | set_point_rpm_range, set_point_wob_range_n | (40, 200), (60e3, 150e3) | their ranges |
     | reward_tracking, speed_tolerance_rpm, reward_wob, reward_twist_off | 1, 2, 0.1, 2 | set-point reward |
     | warmup_jitter_s | 0 (ROP) / 10 (set point) | random extra warm-up (s) |
+    | wob_law | None (the config's: "mean-w0") | the bit's WOB law, BitRockConfig.wob_law:
+      "mean-w0" (time-mean W0) or "eq18-as-printed" (mean W0 + k_f x0; the v0 ids) |
     | render_mode | None | "rgb_array" or "human" |
 
     Every argument is checked: a wrong type (a string or None for a bool switch, a bool
@@ -294,7 +296,14 @@ class StickSlipEnv(ParamsView, gym.Env):
     ``num_envs`` rows (same results sub-env by sub-env).
 
     ## Version History
-    * v0: initial version.
+    * v1: the bit's WOB law has the time-mean W0 that the geometric stiffness, buckling and
+      hook load use (``wob_law="mean-w0"``: WOB = max(W0 - k_f x0 sin phi_bit, 0)), so the
+      mean WOB at the bit is the set point; at the same set points the mean TOB is about
+      20 % lower than v0's and the ROP law uses ``BitRockConfig.reference_wob_n``.
+    * v0: initial version: the WOB law as the paper's eq. 18 is printed (mean W0 + k_f x0,
+      25 kN above the set point; ``wob_law="eq18-as-printed"``).  The shipped models and the
+      benchmark tables are v0.  Later fixes that do not change valid runs (input checks, the
+      ``diverged`` flag, finite info metrics) apply to v0 too.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}
@@ -339,6 +348,7 @@ class StickSlipEnv(ParamsView, gym.Env):
         reward_wob: float = 0.1,
         reward_twist_off: float = 2.0,
         warmup_jitter_s: float | None = None,
+        wob_law: str | None = None,
         render_mode: str | None = None,
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -355,7 +365,8 @@ class StickSlipEnv(ParamsView, gym.Env):
             episode_s=episode_s, speed_offset_rpm=speed_offset_rpm, wob_trim=wob_trim, draw_set_points=draw_set_points,
             set_point_rpm_range=set_point_rpm_range, set_point_wob_range_n=set_point_wob_range_n,
             reward_tracking=reward_tracking, speed_tolerance_rpm=speed_tolerance_rpm, reward_wob=reward_wob,
-            reward_twist_off=reward_twist_off, warmup_jitter_s=warmup_jitter_s)
+            reward_twist_off=reward_twist_off, warmup_jitter_s=warmup_jitter_s,
+            wob_law=wob_law)
         self.render_mode = render_mode
         self.action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         low, high = self.params.observation_bounds()
