@@ -22,7 +22,9 @@ from agents.linear import (
 )
 
 DT = 0.02  # torque-mode controllers need a fast loop; one integrator step per action
-IDS = sorted(env_id for env_id in gym.registry if env_id.startswith("DrillEnv/"))
+# the newest version of every registered family (v0 and v1 differ only in the WOB law)
+_OURS = sorted((i for i in gym.registry if i.startswith("DrillEnv/")), key=lambda i: int(i.rsplit("-v", 1)[1]))
+IDS = sorted({i.rsplit("-v", 1)[0]: i for i in _OURS}.values())
 CLASSES = (FixedSpeed, StiffPI, SoftSpeed, ZTorque)
 
 
@@ -59,8 +61,13 @@ def test_import_needs_no_torch():
     assert out.split() == ["False", "False"]
 
 
-def test_registry_has_the_three_ids():
-    assert {"DrillEnv/StickSlip-v0", "DrillEnv/StickSlipTorque-v0", "DrillEnv/StickSlipSurface-v0"} <= set(IDS)
+def test_registry_has_both_versions_of_every_id():
+    names = ("StickSlip", "StickSlipTorque", "StickSlipSurface", "SetPoint", "SetPointSurface")
+    for version in ("v0", "v1"):
+        assert {f"DrillEnv/{name}-{version}" for name in names} <= set(gym.registry)
+    assert set(IDS) == {f"DrillEnv/{name}-v1" for name in names}
+    assert gym.spec("DrillEnv/StickSlip-v0").kwargs["wob_law"] == "eq18-as-printed"
+    assert gym.spec("DrillEnv/StickSlip-v1").kwargs["wob_law"] == "mean-w0"
 
 
 @pytest.mark.parametrize("env_id", IDS)

@@ -371,9 +371,10 @@ def test_stick_slip_term_larger_in_stick_slip_than_steady():
     assert slipping < 10 * steady < 0.0  # both penalised, stick-slip an order of magnitude more
 
 
-def test_rop_term():
+@pytest.mark.parametrize("wob_law, lo, hi", [("eq18-as-printed", 1.0, 1.5), ("mean-w0", 0.75, 1.25)])
+def test_rop_term(wob_law, lo, hi):
     w = 0.8
-    env = _one_sample_env(initial_state="steady", **dict(ZERO_WEIGHTS, reward_rop=w))
+    env = _one_sample_env(initial_state="steady", wob_law=wob_law, **dict(ZERO_WEIGHTS, reward_rop=w))
     env.reset(seed=0)
     terms = []
     for _ in range(55):  # two bit revolutions at 110 rpm (0.545 s each)
@@ -381,18 +382,20 @@ def test_rop_term():
         assert info["reward_rop"] > 0.0 and reward == info["reward_rop"]
         assert info["reward_rop"] == pytest.approx(w * info["rop_m_per_h"] / ROP_NOM_M_PER_H, rel=1e-9)
         terms.append(info["reward_rop"])
-    # steady drilling at 110 rpm: ROP = x0 WOB / W0 * speed / 2 pi with WOB = W0 + k_f x0 (1 - sin phi)
-    # in [W0, 1.5 W0] (k_f x0 = 25 kN): the term lies in [w, 1.5 w], 1.25 w on average over a revolution
-    assert 0.95 * w < min(terms) and max(terms) < 1.55 * w
-    assert np.mean(terms) == pytest.approx(1.25 * w, rel=0.05)
+    # steady drilling at 110 rpm: ROP = x0 WOB / W_ref * speed / 2 pi (W_ref = W0 = 100 kN here);
+    # printed eq. 18: WOB = W0 + k_f x0 (1 - sin phi) in [W0, 1.5 W0] (k_f x0 = 25 kN), mean 1.25 W0;
+    # mean-W0 law: WOB = W0 - k_f x0 sin phi in [0.75 W0, 1.25 W0], mean W0
+    mean = 0.5 * (lo + hi)
+    assert (lo - 0.05) * w < min(terms) and max(terms) < (hi + 0.05) * w
+    assert np.mean(terms) == pytest.approx(mean * w, rel=0.05)
     # the default (multi-step) env: positive while drilling, and zero weight means zero term
-    env = StickSlipEnv(initial_state="steady", **dict(ZERO_WEIGHTS, reward_rop=w))
+    env = StickSlipEnv(initial_state="steady", wob_law=wob_law, **dict(ZERO_WEIGHTS, reward_rop=w))
     env.reset(seed=0)
     infos = _hold(env, env._action_for(110.0, 100e3), 11)
-    assert all(0.95 * w < i["reward_rop"] < 1.55 * w for i in infos)
-    assert np.mean([i["reward_rop"] for i in infos]) == pytest.approx(1.25 * w, rel=0.05)
+    assert all((lo - 0.05) * w < i["reward_rop"] < (hi + 0.05) * w for i in infos)
+    assert np.mean([i["reward_rop"] for i in infos]) == pytest.approx(mean * w, rel=0.05)
     # in stick-slip the bit stops (no ROP while stuck) and drills while slipping
-    env = StickSlipEnv(**dict(ZERO_WEIGHTS, reward_rop=w))
+    env = StickSlipEnv(wob_law=wob_law, **dict(ZERO_WEIGHTS, reward_rop=w))
     env.reset(seed=0)
     terms = np.array([i["reward_rop"] for i in _hold(env, env._action_for(110.0, 100e3), 100)])
     assert np.all(terms >= 0.0)
@@ -797,3 +800,14 @@ def test_physics_imports_without_gymnasium():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.startswith("OK")
+
+
+@pytest.mark.parametrize("env_id, mean_over_w0", [("DrillEnv/StickSlip-v0", 1.25), ("DrillEnv/StickSlip-v1", 1.0)])
+def test_mean_bit_wob_of_each_version(env_id, mean_over_w0):
+    # steady drilling at 110 rpm and a 100 kN set point, two bit revolutions of samples:
+    # v0 (eq. 18 as printed) averages W0 + k_f x0 = 125 kN, v1 averages the set point W0
+    env = gym.make(env_id, initial_state="steady", control_dt_s=0.02, sim_dt_s=0.02, history_s=0.5).unwrapped
+    env.reset(seed=0)
+    wobs = [info["wob_n"] for info in _hold(env, env._action_for(110.0, 100e3), 55)]
+    assert np.mean(wobs) == pytest.approx(mean_over_w0 * 100e3, rel=0.03)
+    assert min(wobs) >= 0.0

@@ -26,7 +26,9 @@ from drill_env.envs.params import MAX_WOB_N, RPM, SPEED_NOMINAL_RAD_S, WOB_NOMIN
 from drill_env.envs.post import INFO_KEYS
 
 STEADY = dict(initial_state="steady")
-IDS = sorted(i for i in gym.registry if i.startswith("DrillEnv/"))
+# the newest version of every registered family (v0 and v1 differ only in the WOB law)
+_OURS = sorted((i for i in gym.registry if i.startswith("DrillEnv/")), key=lambda i: int(i.rsplit("-v", 1)[1]))
+IDS = sorted({i.rsplit("-v", 1)[0]: i for i in _OURS}.values())
 DRIVE_LIMIT_RAD_S = 250.0 * RPM  # TopDriveConfig.max_speed_rad_s of khulief2007()
 
 

@@ -14,7 +14,9 @@ import pytest
 
 import drill_env  # noqa: F401  (registers the ids)
 
-IDS = sorted(i for i in gym.registry if i.startswith("DrillEnv/"))
+# the newest version of every registered family (v0 and v1 differ only in the WOB law)
+_OURS = sorted((i for i in gym.registry if i.startswith("DrillEnv/")), key=lambda i: int(i.rsplit("-v", 1)[1]))
+IDS = sorted({i.rsplit("-v", 1)[0]: i for i in _OURS}.values())
 STEPS = 4
 
 

@@ -21,7 +21,7 @@ import drill_env  # noqa: F401  (registers the ids)
 from drill_env.envs import StickSlipEnv, StickSlipVectorEnv
 from drill_env.envs.params import RPM, SET_POINT_PIPE_LENGTH_GRID_M, StickSlipParams
 
-IDS = ("DrillEnv/SetPoint-v0", "DrillEnv/SetPointSurface-v0")
+IDS = ("DrillEnv/SetPoint-v0", "DrillEnv/SetPointSurface-v0", "DrillEnv/SetPoint-v1")
 FAST = {"warmup_s": 2.0, "warmup_jitter_s": 0.5}
 NOMINAL = {"rpm": 110.0, "wob_n": 100e3, "friction_coefficient": 0.04, "pipe_length_m": 1000.0,
            "damping_ratio": 0.005}
@@ -43,14 +43,15 @@ def test_registered_defaults(env_id, n_obs):
 
 @pytest.mark.parametrize("env_id", IDS)
 def test_env_checkers(env_id):
-    env = gym.make(env_id, **FAST)
+    env = gym.make(env_id, **FAST)  # (gym.make warns that v0 has a newer version: not the checkers')
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         gym_check_env(env.unwrapped)
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    env = gym.make(env_id, **FAST)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        sb3_checker.check_env(gym.make(env_id, **FAST).unwrapped, warn=True)
+        sb3_checker.check_env(env.unwrapped, warn=True)
 
 
 def test_rop_reward_is_refused():

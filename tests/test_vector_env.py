@@ -30,8 +30,11 @@ import drill_env  # noqa: F401  (registers the ids)
 from drill_env.envs import StickSlipEnv, StickSlipVectorEnv
 
 ENV_IDS = ("DrillEnv/StickSlip-v0", "DrillEnv/StickSlipTorque-v0", "DrillEnv/StickSlipSurface-v0")
-STEADY = {"initial_state": "steady"}
-WARM = {"warmup_s": 2.0}  # a short warm-up: the string is already oscillating
+# the v0 ids' WOB law, so that vector envs built here match single envs made from the v0 ids
+# (and the twist-off thresholds below were set on it)
+V0_LAW = {"wob_law": "eq18-as-printed"}
+STEADY = {"initial_state": "steady", **V0_LAW}
+WARM = {"warmup_s": 2.0, **V0_LAW}  # a short warm-up: the string is already oscillating
 CONTROL_DT_S = 0.1
 RTOL = ATOL = 1e-12
 
