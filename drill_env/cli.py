@@ -43,7 +43,7 @@ from .config import (
     TopDriveConfig,
     WallConfig,
 )
-from .modal import KINDS, campbell, complex_modes, real_modes
+from .modal import KINDS, complex_modes, real_modes
 from .model import DrillStringModel
 
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
@@ -66,7 +66,6 @@ MAX_VELOCITY_M_S = 100.0
 MAX_FORCE_N = 1e7
 DEFAULT_FULL_WALL_BUDGET_S = 600.0
 CAMPBELL_MAX_RPM = 300.0
-CAMPBELL_SPEEDS = 16  # speeds of the Campbell diagram (a complex eigen-solve each)
 
 
 class CliError(Exception):
@@ -400,10 +399,6 @@ def _announce(paths, out, json_mode: bool) -> None:
             print(f"wrote {path}", file=out)
 
 
-def _plot_stem(path: str) -> str:
-    return path[:-4] if path.lower().endswith(".png") else path
-
-
 def run_modes(args, out=None) -> int:
     out = sys.stdout if out is None else out
     config = _config_from_args(args)
@@ -413,21 +408,13 @@ def run_modes(args, out=None) -> int:
     result = report.pop("_all_modes")
     written = []
     if args.plot:
-        from .plotting import plot_campbell, plot_mode_shapes
+        from .plotting import plot_modes_and_campbell
 
         n_show = min(args.count, 6)
-        if spin > 0:
-            shapes = result.right[:, : len(result)]
-            plot_mode_shapes(model, shapes, result.frequencies_hz, result.kinds, args.plot, n_show)
-        else:
-            plot_mode_shapes(model, result.shapes, result.frequencies_hz, result.kinds, args.plot, n_show)
-        written.append(args.plot)
         top_rpm = args.campbell_max_rpm if args.campbell_max_rpm is not None else max(CAMPBELL_MAX_RPM, args.spin_rpm)
-        camp = campbell(model, np.linspace(0.0, top_rpm * RPM_TO_RAD_S, CAMPBELL_SPEEDS),
-                        count=min(max(args.count, 10), 16))
-        camp_path = _plot_stem(args.plot) + "_campbell.png"
-        plot_campbell(camp, camp_path)
-        written.append(camp_path)
+        # the mode shapes at the spin and the Campbell diagram (tracked forward/backward whirl
+        # branches over 0..top_rpm with the 1x crossings marked)
+        written.extend(plot_modes_and_campbell(model, spin, args.plot, n_show, max_rpm=top_rpm))
     if args.json:
         if written:
             report["files_written"] = written
@@ -676,8 +663,8 @@ def run_reproduce(args, out=None) -> int:
     from .reproduce import reproduce_khulief2007
 
     before = _snapshot(args.out)
-    kwargs = dict(full_order=False, response_duration_s=3.0, stick_slip_duration_s=120.0) if args.quick else {}
-    summary = reproduce_khulief2007(args.out, log=lambda msg: print(msg, file=out), **kwargs)
+    # --quick: 3 s transients with the full order kept in Figs. 3-5, no full-order stick-slip run
+    summary = reproduce_khulief2007(args.out, log=lambda msg: print(msg, file=out), quick=args.quick)
     after = _snapshot(args.out)
     for path in sorted(p for p, stamp in after.items() if before.get(p) != stamp):
         print(f"wrote {path}", file=out)

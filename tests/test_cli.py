@@ -228,16 +228,16 @@ def test_version_is_the_installed_one():
 
 
 def test_modes_plot_announces_both_files_and_spans_0_to_300_rpm(tmp_path, monkeypatch):
-    import drill_env.cli as cli
+    import drill_env.plotting as plotting
 
-    speeds = []
-    real = cli.campbell
+    top_rpm = []
+    real = plotting.campbell_diagram
 
-    def spy(model, speeds_rad_s, count=10):
-        speeds.append(np.asarray(speeds_rad_s))
-        return real(model, speeds_rad_s[[-1]], 4)  # one speed, four modes: the plot, not the study
+    def spy(model, max_rpm=plotting.CAMPBELL_MAX_RPM, n_speeds=31, **kwargs):
+        top_rpm.append(max_rpm)
+        return real(model, max_rpm, n_speeds=3, **kwargs)  # three speeds: the plot, not the study
 
-    monkeypatch.setattr(cli, "campbell", spy)
+    monkeypatch.setattr(plotting, "campbell_diagram", spy)
     target = tmp_path / "m.png"
     code, text = run_cli(["modes", "--count", "3", "--plot", str(target)])
     assert code == 0
@@ -245,14 +245,13 @@ def test_modes_plot_announces_both_files_and_spans_0_to_300_rpm(tmp_path, monkey
     assert wrote == [f"wrote {target}", f"wrote {tmp_path / 'm_campbell.png'}"]
     for line in wrote:
         assert Path(line[6:]).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    rpm = speeds[0] * 60 / (2 * math.pi)
-    assert rpm[0] == 0.0 and rpm[-1] == pytest.approx(300.0)
+    assert top_rpm[0] == pytest.approx(300.0)
     # a higher spin widens the axis; --json lists the files instead of announcing them
     code, text = run_cli(["modes", "--json", "--count", "3", "--spin-rpm", "400", "--plot", str(target)])
     assert code == 0
     report = json.loads(text)
     assert report["files_written"] == [str(target), str(tmp_path / "m_campbell.png")]
-    assert speeds[1][-1] * 60 / (2 * math.pi) == pytest.approx(400.0)
+    assert top_rpm[1] == pytest.approx(400.0)
 
 
 def test_reproduce_announces_every_file_it_writes(tmp_path, monkeypatch):
