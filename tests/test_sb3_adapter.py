@@ -203,7 +203,7 @@ def test_termination_is_not_time_limit_truncated(max_episode_steps):
 
 # ----------------------------------------------------------------------- 3. info_keys
 def test_default_infos_hold_every_key_of_the_single_env():
-    single = StickSlipEnv(initial_state="steady", randomize=True)
+    single = StickSlipEnv(initial_state="steady", randomize=True, wob_law=gym.spec(ENV_ID).kwargs["wob_law"])
     _, single_reset = single.reset(seed=0)
     single_step = single.step(np.zeros(2, np.float32))[4]
     assert set(single_reset) == RESET_KEYS and set(single_step) == STEP_KEYS  # the reference key sets
