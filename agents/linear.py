@@ -150,11 +150,13 @@ def fixed_top_frequencies_rad_s(dynamics, count: int = 3) -> np.ndarray:
 def bit_friction_slope_n_m_s(dynamics, speed_rad_s: float, wob_n: float | None = None,
                              friction_coefficient: float | None = None) -> float:
     """c = mu W R xi'(w0): the slope (N m s) of the bit torque over bit speed at w0, with W
-    the mean WOB at the bit for the set point ``wob_n`` (default the config's), wob_n + k_f x0."""
+    the mean WOB at the bit for the set point ``wob_n`` (default the config's): wob_n under
+    the default law (``BitRockConfig.wob_law="mean-w0"``), wob_n + k_f x0 under the law as
+    eq. 18 is printed (the v0 env ids)."""
     b = dynamics.config.bit
     w_set = b.mean_wob_n if wob_n is None else float(wob_n)
     mu = b.friction_coefficient if friction_coefficient is None else float(friction_coefficient)
-    w_mean = w_set + b.formation_stiffness_n_m * b.depth_of_cut_m
+    w_mean = w_set + (b.formation_stiffness_n_m * b.depth_of_cut_m if b.wob_law == "eq18-as-printed" else 0.0)
     return float(mu * w_mean * b.friction_radius_m * friction_profile_slope(float(speed_rad_s), b.alpha1, b.alpha2))
 
 

@@ -420,3 +420,16 @@ def test_large_vector_env_pickles_and_deep_copies_and_steps_identically():
                 np.testing.assert_array_equal(ref[4][key], out[4][key])
     single = pickle.loads(pickle.dumps(StickSlipEnv(**STEADY)))
     single.reset(seed=0)
+
+
+def test_zero_depth_of_cut_is_refused_by_the_env():
+    # BitRockConfig accepts x0 = 0 (a constant WOB, no ROP); the env normalises ROP by x0
+    from dataclasses import replace
+
+    from drill_env import khulief2007
+    from drill_env.envs import StickSlipEnv
+
+    base = khulief2007()
+    config = base.with_changes(bit=replace(base.bit, depth_of_cut_m=0.0))
+    with pytest.raises(ValueError, match="depth_of_cut_m"):
+        StickSlipEnv(config=config)

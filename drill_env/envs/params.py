@@ -155,6 +155,9 @@ class StickSlipParams:
                 raise ValueError(f"wob_law must be one of {WOB_LAW_CHOICES} or None, got {self.wob_law!r}")
             base = base.with_changes(bit=replace(base.bit, wob_law=self.wob_law))
         set_("wob_law", base.bit.wob_law)
+        if not base.bit.depth_of_cut_m > 0.0:  # the ROP reward and observation are over the nominal ROP
+            raise ValueError(f"config.bit.depth_of_cut_m must be > 0 m in the environments (the ROP terms are "
+                             f"normalised by the nominal ROP), got {base.bit.depth_of_cut_m!r}")
         # the drive's limits bound the speed and torque ranges
         max_rpm = round(base.top_drive.max_speed_rad_s / RPM, 9)  # rpm, without the round-off of RPM
         max_torque = base.top_drive.max_torque_n_m
