@@ -276,10 +276,17 @@ class StringDynamics:
         diagonalised among themselves (Rayleigh-Ritz), labelled ``static``.  Without the
         axial one a handful of modes represents the strain near the bit poorly, and with it
         the axial-bending coupling (mode-acceleration correction): the buckled collar's
-        lateral growth then matches the full order.  The bit torque gets no such shape on
-        purpose: its static shape is stiff (about 17 Hz) with a large bit participation, and
-        the explicit bit friction on it made the statistics depend on the step.  Skipped
-        when ``bit_rock`` is off and the basis serves a free-response case.
+        lateral growth then matches the full order.  With the paper's law the bit torque gets
+        no such shape on purpose: its static shape is stiff (about 17 Hz) with a large bit
+        participation, and the explicit bit friction on it made the statistics depend on the
+        step.  With the RGD law (``self.rgd``) it does get one, after the axial shape and
+        M-orthogonalised to it too: the torque feedback of the cut, T_d delta d, acts through
+        the bit-node torsional compliance, which a few torsional modes represent poorly; without
+        the shape the reduced order's regenerative growth rate was 0.48 against the FE
+        linearisation's 0.67 1/s (coarse 5 + 1 mesh, 130 rpm, 10 % damping, 4 modes per kind),
+        with it 0.66 (the measurements in :mod:`drill_env.reduced`).  (The RGD sub-step rule
+        keeps the explicit torque regularisation on it resolved.)  Skipped when ``bit_rock``
+        is off and the basis serves a free-response case.
         """
         idx = np.asarray(indices, dtype=int)
         modes = self.modes
@@ -288,7 +295,7 @@ class StringDynamics:
         kinds = [modes.kinds[i] for i in idx]
         if not self.options.bit_rock:
             return phi, lam, kinds
-        loads = [self.row_bit_u] + ([self.row_top_phi] if self.top_drive else [])
+        loads = [self.row_bit_u] + ([self.row_bit_phi] if self.rgd else []) + ([self.row_top_phi] if self.top_drive else [])
         loads = [b for b in loads if np.any(b)]
         elastic = np.array([k != "rigid" for k in modes.kinds])
         all_phi = modes.shapes[:, elastic]
@@ -298,6 +305,11 @@ class StringDynamics:
         for b in loads:
             psi = all_phi @ ((all_phi.T @ b) / all_lam)
             psi = psi - phi @ (phi.T @ (M @ psi))
+            if self.rgd:  # and to the shapes before it (the bit and motor torques' overlap)
+                for _ in range(2):
+                    psi = psi - phi @ (phi.T @ (M @ psi))
+                    for prev in shapes:
+                        psi = psi - prev * float(prev @ (M @ psi))
             norm = float(np.sqrt(psi @ (M @ psi)))
             scale = float(np.sqrt(np.abs(all_phi.T @ b) @ (np.abs(all_phi.T @ b) / np.abs(all_lam) ** 2)))
             if norm > 1e-6 * max(scale, 1e-300):
