@@ -81,38 +81,38 @@ def _growth_rate(t, x, t0, t1):
     return np.polyfit(edges, np.log(peaks), 1)[0]
 
 
-@pytest.mark.parametrize("rpm, zeta, t_window", [(110.0, 0.005, (3.0, 6.0)), (130.0, 0.1, (3.0, 12.0)),
+@pytest.mark.parametrize("rpm, zeta, t_window", [(110.0, 0.005, (3.0, 6.0)), (130.0, 0.1, (6.0, 12.0)),
                                                  (160.0, 0.1, (3.0, 9.0))])
 def test_linear_growth_matches_the_delay_equation(rpm, zeta, t_window):
-    # a small kick grows (decays) at the rightmost root of the linearised DDE of the same basis
-    # (drilling_stability: 4 modes per kind, static shape, the rgd filter 9 Hz / 50 %): a
-    # computation independent of the kernel (Chebyshev collocation of the delay equation)
-    from drill_env.drilling_stability import DrillingLinearisation
+    # a small kick grows (decays) at the rightmost root of the linearised DDE: of the same basis
+    # (drilling_stability: 4 modes per kind with the static shapes of the bit's axial force and
+    # torque, the rgd filter 9 Hz / 50 %) and of the FE model (every axial and torsional mode,
+    # the full order's linearisation).  A computation independent of the kernel (Chebyshev
+    # collocation of the delay equation).
+    from drill_env.drilling_stability import DrillingLinearisation, envelope_growth_rate
     from drill_env.reduced import RGD_FILTER_CUTOFF_HZ, RGD_FILTER_DAMPING_RATIO
 
     d = _dynamics(rpm=rpm, damping_ratio=zeta)
     sim = ReducedOrderSimulator(d)
-    lin = DrillingLinearisation(d.config, d.frame_speed_rad_s, 100e3, modes_per_kind=4, damping_ratio=zeta,
-                                filter_cutoff_hz=RGD_FILTER_CUTOFF_HZ,
-                                filter_damping_ratio=RGD_FILTER_DAMPING_RATIO).roots(count=8)
-    root = lin.roots.roots[0]
+    filt = dict(damping_ratio=zeta, filter_cutoff_hz=RGD_FILTER_CUTOFF_HZ, filter_damping_ratio=RGD_FILTER_DAMPING_RATIO)
+    root = DrillingLinearisation(d.config, d.frame_speed_rad_s, 100e3, modes_per_kind=4, **filt).roots(count=8).rightmost
+    fe = DrillingLinearisation(d.config, d.frame_speed_rad_s, 100e3, modes_per_kind=None, **filt).roots(count=8).rightmost
     st = sim.initial_state()
     st.modal[0, sim.n_modes:] += 1e-9 * sim.c_bit_phi / (sim.c_bit_phi @ sim.c_bit_phi)
     n = int(round(t_window[1] / sim.dt_s))
     s = _signals(sim, st, n)
     t = np.arange(n + 1) * sim.dt_s
-    if root.real > 1.0:  # strongly unstable (110 rpm, 0.5 %: measured 3.63 against 3.68 1/s)
-        rate = _growth_rate(t, s["bit_speed_rad_s"][:, 0] - d.frame_speed_rad_s, *t_window)
+    if root.real > 0.0:
+        # 110 rpm, 0.5 %: roots +3.677 (basis) / +3.680 (FE) 1/s at 6.1 Hz, the kernel +3.66;
+        # 130 rpm, 10 %: +0.661 / +0.673 1/s at 6.6 Hz, the kernel +0.647 (0.660, 0.664 at 6 and
+        # 12 substeps: the step's error).  Before the bit torque's static shape joined the basis
+        # (dynamics.reduced_basis) the kernel grew at 0.47 there (its own basis's DDE: 0.484)
+        rate = envelope_growth_rate(t, s["wob_n"][:, 0] - 100e3, *t_window)
         assert rate == pytest.approx(root.real, rel=0.03)
-    elif root.real > 0.0:
-        # weakly unstable (130 rpm, 10 %: root +0.66 1/s at 6.6 Hz): the kernel grows at +0.48 1/s
-        # (converged in the step: 0.44, 0.47, 0.48 at 3, 6, 12 substeps); the DDE's basis has a
-        # static shape of the bit torque too, the kernel's (dynamics.reduced_basis) has not
-        rate = _growth_rate(t, s["wob_n"][:, 0] - 100e3, 6.0, 12.0)
-        assert 0.3 < rate < root.real
+        assert rate == pytest.approx(fe.real, rel=0.05)
     else:  # stable (160 rpm, 10 %): the slowest roots are drill-off / slow torsional ones
-        rate = _growth_rate(t, s["bit_speed_rad_s"][:, 0] - d.frame_speed_rad_s, *t_window)
-        assert rate < 0.0 and abs(rate - root.real) < 0.1
+        rate = envelope_growth_rate(t, s["bit_speed_rad_s"][:, 0] - d.frame_speed_rad_s, *t_window)
+        assert rate < 0.0 and abs(rate - root.real) < 0.1 and abs(rate - fe.real) < 0.1
     assert np.max(np.abs(s["wob_n"][:, 0] - 100e3)) < 5e3  # still linear
 
 
