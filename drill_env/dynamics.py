@@ -282,9 +282,9 @@ class StringDynamics:
         step.  With the RGD law (``self.rgd``) it does get one, after the axial shape and
         M-orthogonalised to it too: the torque feedback of the cut, T_d delta d, acts through
         the bit-node torsional compliance, which a few torsional modes represent poorly; without
-        the shape the reduced order's regenerative growth rate was 0.48 against the FE
-        linearisation's 0.67 1/s (coarse 5 + 1 mesh, 130 rpm, 10 % damping, 4 modes per kind),
-        with it 0.66 (the measurements in :mod:`drill_env.reduced`).  (The RGD sub-step rule
+        the shape the reduced order's regenerative growth rate was 0.47 against the FE
+        linearisation's 0.673 1/s (coarse 5 + 1 mesh, 130 rpm, 10 % damping, 4 modes per
+        kind), with it 0.647 (the measurements in :mod:`drill_env.reduced`).  (The RGD sub-step rule
         keeps the explicit torque regularisation on it resolved.)  Skipped when ``bit_rock``
         is off and the basis serves a free-response case.
         """

@@ -56,6 +56,21 @@ step and committed once per completed integrator step (never at the predictor st
 ROP (``rop_m_s``) is the bit's axial velocity dZ/dt + u_b'; the extra signals
 :data:`~drill_env.dynamics.RGD_SIGNALS` go to ``run(..., rgd_out=...)``.  Two choices:
 
+* Basis.  :meth:`~drill_env.dynamics.StringDynamics.reduced_basis` adds, in rgd mode, the
+  static shape of the bit torque to those of the bit's axial force (and the motor torque):
+  modal truncation augmentation, M-orthogonalised to the kept modes and to each other and
+  diagonalised among themselves (Rayleigh-Ritz), so the basis vectors are still M-orthonormal
+  with a diagonal reduced K (Ritz vectors) and the ETD2 operators above hold unchanged.  The
+  cut's torque feedback T_d delta d acts through the bit node's torsional compliance, which
+  a few torsional modes represent poorly.  Measured (coarse 5 + 1 mesh, axial and torsion,
+  4 modes per kind, this filter), the growth rate of a small kick against the rightmost root
+  of the delay equation (:mod:`drill_env.drilling_stability`) of the same basis and of the
+  FE model (every mode, the same filter): at 130 rpm / 10 % the kernel grew at 0.47 1/s
+  without the shape (its basis's root 0.484; the FE model's 0.673) and grows at 0.647 with
+  it (the basis's root 0.664; 0.660, 0.664 at 6 and 12 substeps); at 110 rpm / 0.5 % 3.60 ->
+  3.66 (FE 3.680).  On the default mesh at 110 rpm / 0.5 %: 3.22 -> 3.28 (FE 3.294 at
+  5.83 Hz).  8 modes per kind (the whole coarse mesh) need no static shape.  The sub-step
+  count is unchanged (3 at 0.02 s for 4 modes per kind).
 * Filter.  The static correction shape of the bit's axial load (about 23 Hz on the default
   mesh, with the on-bottom spring k_c) carries spurious regenerative roots: the linearised
   delay equation of the 4-modes-per-kind basis (:mod:`drill_env.drilling_stability`) has
@@ -64,8 +79,8 @@ ROP (``rop_m_s``) is the bit's axial velocity dZ/dt + u_b'; the extra signals
   33-41 Hz, still unstable.  So in rgd mode every basis vector above
   :data:`RGD_FILTER_CUTOFF_HZ` (9 Hz, the full order's cut-off) gets a damping ratio of at least
   :data:`RGD_FILTER_DAMPING_RATIO` (50 %).  The filtered basis's rightmost roots then are
-  +3.27 1/s at 5.84 Hz (110 rpm, 0.5 %; the FE model: +3.01 at 5.85 Hz), stable at 130 and
-  160 rpm (10 %); the kernel grows at 3.17 1/s from a small kick there.  A full order with
+  +3.27 1/s at 5.84 Hz (default mesh, 110 rpm, 0.5 %; the FE model with the same filter:
+  +3.29 at 5.83 Hz), stable at 130 and 160 rpm (10 %).  A full order with
   ``filter_damping_ratio=0.5`` is the matching reference.
 * Sub-cycling, n = max(ceil(w_c dt / CUT_STEP_LIMIT), ceil(r_t dt / RATE_STEP_LIMIT),
   ceil((Omega / beta) dt / TURN_STEP_LIMIT)) (:func:`rgd_substeps`): w_c = sqrt(k_c |c_u|^2)
@@ -73,8 +88,8 @@ ROP (``rop_m_s``) is the bit's axial velocity dZ/dt + u_b'; the extra signals
   of K; 119 rad/s on the default basis), r_t the torque-sign regularisation's rate at a stick,
   and at most a quarter blade interval of rotation per step (the ring's lookups need
   Omega h < beta / 2, checked at construction).  CUT_STEP_LIMIT = 1 gives n = 3 at 0.02 s;
-  measured growth rates from a small kick (default mesh, 110 rpm, 0.5 %): 3.00, 3.11, 3.15,
-  3.17, 3.17 1/s at n = 1, 2, 3, 6, 12.
+  measured growth rates from a small kick (default mesh, axial and torsion, 110 rpm, 0.5 %): 3.22, 3.27, 3.28,
+  3.29, 3.29 1/s at n = 1, 2, 3, 6, 12.
 """
 
 from __future__ import annotations
