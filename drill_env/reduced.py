@@ -70,7 +70,14 @@ ROP (``rop_m_s``) is the bit's axial velocity dZ/dt + u_b'; the extra signals
   it (the basis's root 0.664; 0.660, 0.664 at 6 and 12 substeps); at 110 rpm / 0.5 % 3.60 ->
   3.66 (FE 3.680).  On the default mesh at 110 rpm / 0.5 %: 3.22 -> 3.28 (FE 3.294 at
   5.83 Hz).  8 modes per kind (the whole coarse mesh) need no static shape.  The sub-step
-  count is unchanged (3 at 0.02 s for 4 modes per kind).
+  count is unchanged (3 at 0.02 s for 4 modes per kind); the default string's basis grows
+  from 15 to 16 vectors (a lone string's step about 8 % dearer, 186 -> 203 us, busy machine).
+  In bit bounce (coarse mesh, 110 rpm / 0.5 %, chaotic) the statistics over 5-60 s of 12
+  reduced runs against 4 full-order runs (kicks 1e-6 apart; docs/drag-bit.md, "Reduced
+  order"): mean WOB -0.4 %, TOB +5.0 %, ROP (the bit's displacement rate) +4.7 %, SSI -8.9 %
+  at the default 3 substeps, +0.4, +2.0, +2.6, -4.7 % at 6 (the full-order mean's standard
+  errors: 0.5, 2.3, 3.1, 4.2 %); before the torque shape the SSI was 0.64 against 1.52.  The
+  TOB bias of 3 substeps is the step's (390 s runs: 8.87, 8.69, 8.65 kN m at 3, 6, 12).
 * Filter.  The static correction shape of the bit's axial load (about 23 Hz on the default
   mesh, with the on-bottom spring k_c) carries spurious regenerative roots: the linearised
   delay equation of the 4-modes-per-kind basis (:mod:`drill_env.drilling_stability`) has
