@@ -64,6 +64,29 @@ def test_steady_drilling_is_an_equilibrium_of_the_reduced_order():
     np.testing.assert_allclose(sim.depth_of_cut(st), d0, rtol=1e-6)
 
 
+def test_rgd_basis_holds_the_bit_torque_shape_as_ritz_vectors():
+    # the rgd basis adds the static shape of the bit torque (paper law: not): still M-orthonormal
+    # with a diagonal reduced K, so the kernel's modal ETD2 operators hold; the bit's torsional
+    # compliance r^T K^-1 r is then represented exactly (the static shape spans K^-1 r)
+    for drive in ("rotary-table", "top-drive"):
+        bit = BitRockConfig(bit_law="rgd")
+        cfg = khulief2007(5, 1, bit=bit, top_drive=TopDriveConfig(drive=drive), wall=WallConfig(enabled=False))
+        opts = SimulationOptions(coupling=False, initial_lateral_offset_m=0.0)
+        d = StringDynamics(cfg, opts)
+        phi, lam, kinds = d.reduced_basis(d.reduced_basis_indices(2))
+        paper = StringDynamics(cfg.with_changes(bit=BitRockConfig()), opts)
+        _, _, paper_kinds = paper.reduced_basis(paper.reduced_basis_indices(2))
+        assert kinds.count("static") == paper_kinds.count("static") + 1 == (3 if drive == "top-drive" else 2)
+        M, K = d.model.M, d.model.K
+        np.testing.assert_allclose(phi.T @ (M @ phi), np.eye(phi.shape[1]), atol=1e-12)
+        np.testing.assert_allclose(phi.T @ (K @ phi), np.diag(lam), atol=1e-12 * np.max(np.abs(lam)))
+        if drive == "rotary-table":  # K is regular: the bit-twist compliance of the basis is exact
+            r = d.row_bit_phi
+            exact = r @ np.linalg.solve(K.toarray(), r)
+            c = phi.T @ r
+            assert float(c @ (c / lam)) == pytest.approx(exact, rel=1e-9)
+
+
 def test_substep_rule():
     sim = ReducedOrderSimulator(_dynamics())
     w_c, r_t, turn = sim.rgd_rates
