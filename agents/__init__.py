@@ -12,6 +12,7 @@ controllers and trained policies with the same code.
 | :class:`SoftSpeed` | torque | surface speed | PI, ki = omega_0^2 J_td, kp = p zeta, p from the model (Kyllingstad & Nessjoen 2009) |
 | :class:`ZTorque` | torque, speed | surface speed, torque | w_cmd = w_set - HP(T)/Z on a stiff speed loop, Z = p zeta from the model (Dwars 2015) |
 | :class:`ZTorqueNominal` | torque, speed | surface speed, torque | ZTorque with the gains of the nominal string and set points (not retuned per scenario) |
+| :class:`MSEAutodriller` | speed | info: bit position, WOB, TOB, bit speed | a step test over rpm x WOB, then the min-MSE set point within vibration limits (ROP baseline, RGD envs) |
 | :class:`SB3Policy` | the model's | the model's | a saved Stable-Baselines3 model (+ VecNormalize) |
 
 Gains come from the env's own string model (``agents.linear``: the modal torsional model,
@@ -30,6 +31,7 @@ actions of that task.
 NumPy only at import time: Stable-Baselines3 (and torch) are imported by ``SB3Policy`` itself.
 """
 
+from .autodriller import AutodrillerConfig, MSEAutodriller
 from .base import Controller, nominal_dynamics, resolve_scenario, scenario_simulator, unwrap_env
 from .controllers import FixedSpeed, SoftSpeed, StiffPI, TuningError, ZTorque, ZTorqueNominal
 from .sb3 import SB3Policy
@@ -38,5 +40,5 @@ CONTROLLERS = {"fixed-speed": FixedSpeed, "stiff-pi": StiffPI, "soft-speed": Sof
                "z-torque-nominal": ZTorqueNominal}
 """The classical baselines by name (each built as ``cls(env)``)."""
 
-__all__ = ["CONTROLLERS", "Controller", "FixedSpeed", "SB3Policy", "SoftSpeed", "StiffPI", "TuningError",
+__all__ = ["AutodrillerConfig", "CONTROLLERS", "Controller", "MSEAutodriller", "FixedSpeed", "SB3Policy", "SoftSpeed", "StiffPI", "TuningError",
            "ZTorque", "ZTorqueNominal", "nominal_dynamics", "resolve_scenario", "scenario_simulator", "unwrap_env"]

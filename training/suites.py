@@ -15,6 +15,10 @@ A scenario is seven values (any left out take the nominal scenario's):
 plus how long it runs relative to the benchmark's ``--duration-s`` / ``--settle-s``
 (``duration_scale``, ``settle_scale``: the long runs are 5 x 60 s, scored after 3 x 20 s).
 
+RGD formations (:class:`Formation`, :data:`FORMATION_SUITES`): ``rgd-heldout`` (eight
+formations outside the RGD training ranges) and ``rgd-nominal``, for the ROP benchmark of
+:mod:`training.rop_benchmark`.
+
 Suites: ``heldout`` (:data:`HELDOUT`, 29 scenarios: single and combined changes of friction,
 string length, damping, set points including the low-rpm / high-WOB corner, sensor noise,
 steady starts, two long runs) and ``quick`` (:data:`QUICK`, 4 scenarios for tests).
@@ -209,8 +213,121 @@ the ROP-task policy under the fixed protocol (``--env DrillEnv/StickSlip-v0``)."
 
 SUITES = {"heldout": HELDOUT, "quick": QUICK, "rop7": ROP_TASK}
 
+
+# ------------------------------------------------------------------------ RGD formations
+FORMATION_KEYS = ("intrinsic_specific_energy_pa", "contact_strength_pa", "contact_friction_coefficient",
+                  "cutting_force_ratio", "wearflat_length_m")
+"""The rock and bit parameters of a formation: fields of :class:`drill_env.config.DragBitConfig`
+(the RGD law) and the reset options of the RGD ROP task (``DrillEnv/StickSlip-v2``)."""
+
+RGD_ASSUMED_TRAINING_RANGES = {
+    "intrinsic_specific_energy_pa": (250e6, 450e6),
+    "contact_strength_pa": (45e6, 80e6),
+    "contact_friction_coefficient": (0.5, 0.7),
+    "cutting_force_ratio": (0.7, 0.9),
+    "wearflat_length_m": (1.5e-3, 3.0e-3),
+}
+"""The training ranges the held-out formations are built to lie outside, ASSUMED until the RGD
+ROP task's own constant (``drill_env.envs.params.RGD_TRAINING_RANGES``) exists: about +-30 % around
+the defaults (eps 321 MPa, sigma 60 MPa, mu 0.6, zeta 0.8, l 2.14 mm).  :func:`rgd_training_ranges`
+returns the env's constant when there is one."""
+
+
+def rgd_training_ranges() -> tuple[dict, str]:
+    """(ranges, source): ``drill_env.envs.params.RGD_TRAINING_RANGES`` when it exists (source
+    "drill_env.envs.params.RGD_TRAINING_RANGES"), else :data:`RGD_ASSUMED_TRAINING_RANGES`
+    (source "assumed (training.suites.RGD_ASSUMED_TRAINING_RANGES)")."""
+    from drill_env.envs import params
+
+    ranges = getattr(params, "RGD_TRAINING_RANGES", None)
+    if ranges is not None:
+        return dict(ranges), "drill_env.envs.params.RGD_TRAINING_RANGES"
+    return dict(RGD_ASSUMED_TRAINING_RANGES), "assumed (training.suites.RGD_ASSUMED_TRAINING_RANGES)"
+
+
+@dataclass(frozen=True)
+class Formation:
+    """A formation for the RGD law: the :data:`FORMATION_KEYS` it changes (SI; None keeps the
+    env's ``DragBitConfig`` value).  Validated as ``DragBitConfig`` validates them
+    (:class:`ScenarioError` names the key)."""
+
+    name: str
+    intrinsic_specific_energy_pa: float | None = None
+    contact_strength_pa: float | None = None
+    contact_friction_coefficient: float | None = None
+    cutting_force_ratio: float | None = None
+    wearflat_length_m: float | None = None
+    note: str = ""
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name:
+            raise ScenarioError(f"formation name must be a non-empty string, got {self.name!r}")
+        bounds = {"intrinsic_specific_energy_pa": (0.0, 1e10, True), "contact_strength_pa": (0.0, 1e10, False),
+                  "contact_friction_coefficient": (0.0, 10.0, False), "cutting_force_ratio": (0.0, 10.0, True),
+                  "wearflat_length_m": (0.0, 0.1, False)}
+        for key, (low, high, low_open) in bounds.items():
+            value = getattr(self, key)
+            if value is not None:
+                object.__setattr__(self, key, _number(key, value, low, high, low_open=low_open))
+
+    def values(self) -> dict:
+        """The keys this formation sets (SI)."""
+        return {k: getattr(self, k) for k in FORMATION_KEYS if getattr(self, k) is not None}
+
+    def reset_options(self) -> dict:
+        """The env's reset options of this formation (the RGD ROP task's keys)."""
+        return self.values()
+
+    def drag_bit(self, base=None):
+        """``base`` (a :class:`drill_env.config.DragBitConfig`; default the default one) with this
+        formation's values."""
+        from drill_env.config import DragBitConfig
+
+        return replace(base if base is not None else DragBitConfig(), **self.values())
+
+    def outside(self, ranges: dict) -> list[str]:
+        """The keys of this formation outside ``ranges`` ({key: (low, high)})."""
+        return [k for k, v in self.values().items() if k in ranges and not ranges[k][0] <= v <= ranges[k][1]]
+
+
+def _f(name, note="", **kw) -> Formation:
+    return Formation(name, note=note, **kw)
+
+
+RGD_NOMINAL = (_f("default", "the DragBitConfig defaults (eps 321 MPa, sigma 60 MPa, mu 0.6, zeta 0.8, l 2.14 mm)"),)
+"""The default formation only (``--suite rgd-nominal``)."""
+
+RGD_HELDOUT = (
+    _f("soft-rock", "a weak sandstone / shale: eps and sigma halved", intrinsic_specific_energy_pa=150e6,
+       contact_strength_pa=30e6),
+    _f("hard-rock", "a strong limestone / granite: eps and sigma doubled", intrinsic_specific_energy_pa=600e6,
+       contact_strength_pa=120e6),
+    _f("low-friction", "a slick wear-flat contact (lubricating shale, oil-based mud)", contact_friction_coefficient=0.4),
+    _f("high-friction", "an abrasive, high-friction contact", contact_friction_coefficient=0.8),
+    _f("sharp-bit", "a new bit: short wear flats", wearflat_length_m=1.0e-3),
+    _f("worn-bit", "a worn bit: long wear flats", wearflat_length_m=4.0e-3),
+    _f("low-cutting-ratio", "cutters with little back rake: a low normal-to-tangential ratio", cutting_force_ratio=0.6),
+    _f("hard-abrasive-worn", "the combination: hard rock, high friction, worn bit", intrinsic_specific_energy_pa=600e6,
+       contact_friction_coefficient=0.8, wearflat_length_m=4.0e-3),
+)
+"""The held-out formations (``--suite rgd-heldout``): each has at least one parameter outside
+the training ranges (:func:`rgd_training_ranges`; a test checks it).  Plausibility (values from
+the drag-bit literature, to be checked against the sources before quoting them as data): the
+intrinsic specific energy of sharp cutters is close to the rock's uniaxial compressive strength
+(Richard, Dagrain, Poyol & Detournay, Int. J. Rock Mech. Min. Sci. 2012, scratch tests), tens of
+MPa for weak sandstones to 200-300 MPa and more for strong rocks at depth; the friction line slope
+mu gamma of laboratory drilling and cutting data lies between about 0.4 and 0.9 (Detournay &
+Defourny, Int. J. Rock Mech. Min. Sci. 29 (1992) 13-23); the contact strength sigma is of the order
+of eps; wear flats of a few mm in total (the default W_f = a sigma l = 20 kN at l = 2.14 mm)."""
+
+FORMATION_SUITES = {"rgd-nominal": RGD_NOMINAL, "rgd-heldout": RGD_HELDOUT}
+
+for _suite in FORMATION_SUITES.values():
+    assert len({f.name for f in _suite}) == len(_suite)
+
 for _suite in SUITES.values():  # names are the keys of tables and traces
     assert len({s.name for s in _suite}) == len(_suite)
 
-__all__ = ["HELDOUT", "INITIAL_STATES", "NOMINAL", "QUICK", "SCENARIO_KEYS", "SUITES", "Scenario", "ScenarioError",
+__all__ = ["FORMATION_KEYS", "FORMATION_SUITES", "Formation", "RGD_ASSUMED_TRAINING_RANGES", "RGD_HELDOUT",
+           "RGD_NOMINAL", "rgd_training_ranges", "HELDOUT", "INITIAL_STATES", "NOMINAL", "QUICK", "SCENARIO_KEYS", "SUITES", "Scenario", "ScenarioError",
            "parse_scenario"]

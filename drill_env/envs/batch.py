@@ -458,8 +458,11 @@ class StickSlipBatch:
                 info["mse_pa"] = values[post.I_MSE]
             info["twist_off"] = values[post.I_TWIST_OFF] > 0.5
         info["diverged"] = diverged
-        if self.rgd:  # the depth of cut per revolution (m/rev) at the step's last sample
-            info["depth_of_cut_m"] = float(self.rec_rgd[0 if after_reset else self.n_substeps, b, 0])
+        if self.rgd:  # the depth of cut per revolution (m/rev) and the bit's absolute axial
+            # position U_b = Z + u_b (m, downward; differences are the depth drilled) at the step's last sample
+            k = 0 if after_reset else self.n_substeps
+            info["depth_of_cut_m"] = float(self.rec_rgd[k, b, 0])
+            info["bit_position_m"] = float(self.rec_rgd[k, b, 1])
         info["scenario"] = dict(self._scenario_info[b])
         return info
 

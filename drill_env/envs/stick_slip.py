@@ -274,7 +274,7 @@ class StickSlipEnv(ParamsView, gym.Env):
     | set_point_rpm_range, set_point_wob_range_n | (40, 200), (60e3, 150e3) | their ranges |
     | reward_tracking, speed_tolerance_rpm, reward_wob, reward_twist_off | 1, 2, 0.1, 2 | set-point reward |
     | warmup_jitter_s | 0 (ROP) / 10 (set point) | random extra warm-up (s) |
-    | bit_law | None (the config's: "paper") | the bit-rock law, BitRockConfig.bit_law: "rgd" = the RGD drag bit (observation, reward and info use the emergent ROP, the bit's axial velocity; info adds ``depth_of_cut_m``); no id registers it |
+    | bit_law | None (the config's: "paper") | the bit-rock law, BitRockConfig.bit_law: "rgd" = the RGD drag bit (observation, reward and info use the emergent ROP, the bit's axial velocity; info adds ``depth_of_cut_m`` and ``bit_position_m``, the bit's absolute axial position, whose differences are the depth drilled); no id registers it |
     | wob_law | None (the config's: "mean-w0") | the bit's WOB law, BitRockConfig.wob_law:
       "mean-w0" (time-mean W0) or "eq18-as-printed" (mean W0 + k_f x0; the v0 ids) |
     | render_mode | None | "rgb_array" or "human" |
