@@ -45,6 +45,12 @@ which ROP stops rising in proportion to WOB (in a drill-off test: the first WOB 
 gain per newton falls below ``founder_slope_fraction``, default 0.5, of the first step's).
 Above the founder point more weight only buys vibration and wear.
 
+**Torque trip.**  A test point is abandoned when the surface torque exceeds
+``abort_torque_fraction`` (0.75) of the env's twist-off torque, and the higher WOBs at that speed
+are skipped (a driller does not step the weight up after the top drive's torque limit trips); an
+abandoned point is infeasible.  Without the trip the default 5 x 5 test twisted the default
+string off at (160 rpm, 150 kN) (measured, docs/benchmark.md).
+
 **No silent fallback.**  If no tested set point meets the limits, the least-violating one is
 held (violation = sum over the limits of the relative excess, e.g. SSI 0.75 against 0.5 is
 0.5) and ``choice["feasible"]`` is False with ``choice["flag"]`` saying so.  The chosen set
@@ -169,6 +175,13 @@ class AutodrillerConfig:
         this fraction of the first step's.
     retest_every_s : float or None
         Repeat the test after holding the choice this long (s), in (0, 1e5]; None: test once.
+    abort_torque_fraction : float or None
+        In (0, 1]: a test point is aborted (a torque trip, as the top drive's torque limit trips a
+        driller's test) when the surface torque exceeds this fraction of the env's
+        ``twist_off_torque_n_m`` (default 0.75: 30 kN m of 40), and the higher WOBs at that speed
+        are not tried.  A trip does not guarantee that the string survives: in bit bounce the
+        surface torque can rise by 7 kN m in one 0.02 s step (measured).  None (or an env without
+        ``twist_off_torque_n_m``): no trip, recorded as "torque trip: not set".
     rop_source : {"bit-position", "sampled-rop"}
         "bit-position" (default): ROP from ``info[position_key]`` differences, the depth
         drilled (an env without the key is an error); "sampled-rop": the mean of
@@ -191,6 +204,7 @@ class AutodrillerConfig:
     mse_flat_tolerance: float = 0.05
     founder_slope_fraction: float = 0.5
     retest_every_s: float | None = None
+    abort_torque_fraction: float | None = 0.75
     rop_source: str = "bit-position"
     position_key: str = "bit_position_m"
     contact_force_key: str = "wall_contact_force_n"
@@ -210,6 +224,9 @@ class AutodrillerConfig:
         set_("mse_flat_tolerance", _real("mse_flat_tolerance", self.mse_flat_tolerance, 0.0, 1.0, high_open=True))
         set_("founder_slope_fraction", _real("founder_slope_fraction", self.founder_slope_fraction, 0.0, 1.0,
                                              low_open=True, high_open=True))
+        if self.abort_torque_fraction is not None:
+            set_("abort_torque_fraction", _real("abort_torque_fraction", self.abort_torque_fraction, 0.0, 1.0,
+                                                " (or None)", low_open=True))
         if self.retest_every_s is not None:
             set_("retest_every_s", _real("retest_every_s", self.retest_every_s, 0.0, 1e5, " s (or None)",
                                          low_open=True))
@@ -237,9 +254,10 @@ class AutodrillerConfig:
 def violation(point: dict, config: AutodrillerConfig) -> float:
     """How far a measured set point is from the limits: 0 when it meets every checked limit,
     else the sum of the relative excesses (SSI / max_ssi - 1, shock rate / max - 1 with a
-    zero limit counting each shock per second as 1); inf for a terminated run.  A limit whose
+    zero limit counting each shock per second as 1); inf for a point that ended the run or
+    tripped the torque limit (``status`` "terminated" / "aborted").  A limit whose
     measure is ``None`` (not available) is not checked (and is listed in ``unchecked``)."""
-    if point.get("terminated"):
+    if point.get("status", "ok") != "ok" or point.get("terminated"):
         return math.inf
     v = max(0.0, point["ssi"] / config.max_ssi - 1.0)
     rate = point.get("shock_rate_1_s")
@@ -287,14 +305,21 @@ def choose(points: list[dict], config: AutodrillerConfig) -> dict:
         pool = feasible
     else:
         least = min(v for v, _ in scored)
+        if math.isinf(least):  # every point tripped or ended the run: hold the gentlest one
+            gentlest = min(points, key=lambda p: (p["wob_n"], p["rpm"]))
+            return {**gentlest, "feasible": False, "violation": math.inf, "n_feasible": 0, "n_points": len(points),
+                    "rule": "every tested set point tripped the torque limit or ended the run: the gentlest "
+                            "(lowest WOB, then lowest rpm) is held",
+                    "flag": "no tested set point completed its measurement", "unchecked": [],
+                    "beyond_founder": False, "founder_wob_n": None}
         pool = [p for v, p in scored if v == least]
         flag = (f"no tested set point meets the limits (SSI <= {config.max_ssi:g}, shock rate <= "
-                f"{config.max_shock_rate_1_s:g} 1/s, no termination): the least-violating one is held "
-                f"(violation {least:.3g})")
+                f"{config.max_shock_rate_1_s:g} 1/s, no torque trip or termination): the least-violating one "
+                f"is held (violation {least:.3g})")
     unchecked = []
     if any(p.get("shock_rate_1_s") is None for p in points):
         unchecked.append(f"lateral shock rate: not available (no info['{config.contact_force_key}'])")
-    founders = founder_points(points, config.founder_slope_fraction)
+    founders = founder_points([p for p in points if p.get("status", "ok") == "ok"], config.founder_slope_fraction)
 
     def beyond(p):
         f = founders.get(p["rpm"])
@@ -380,6 +405,9 @@ class MSEAutodriller(Controller):
         self.measure_steps = max(1, int(math.ceil(config.measure_s / dt - 1e-9)))
         self.retest_steps = (None if config.retest_every_s is None
                              else max(1, int(math.ceil(config.retest_every_s / dt - 1e-9))))
+        twist = getattr(self.env, "twist_off_torque_n_m", None)
+        self.abort_torque_n_m = (None if config.abort_torque_fraction is None or twist is None
+                                 else config.abort_torque_fraction * float(twist))
         self.bit_diameter_m = float(self.env.base_config.bit.bit_diameter_m)
         self.bit_area_m2 = bit_area_m2(self.bit_diameter_m)
         self.history: list[dict] = []
@@ -484,32 +512,50 @@ class MSEAutodriller(Controller):
                 self._contact_available = False
             self._position_end = position
         terminated = bool(info.get("twist_off", False)) or bool(info.get("diverged", False))
-        if terminated and self._point_step > self.settle_steps:
-            self._finish_point(terminated=True)
+        torque = abs(float(info["surface_torque_n_m"]))
+        if terminated:
+            self._finish_point("terminated", "the run ended (twist-off or divergence)")
+        elif self.abort_torque_n_m is not None and torque > self.abort_torque_n_m:
+            self._finish_point("aborted", f"torque trip: surface torque {torque / 1e3:.1f} kN m > "
+                                          f"{self.abort_torque_n_m / 1e3:.1f} kN m")
         elif self._point_step >= self.settle_steps + self.measure_steps:
-            self._finish_point(terminated=False)
+            self._finish_point("ok", None)
 
     # ------------------------------------------------------------ measurement
-    def _finish_point(self, terminated: bool) -> None:
+    def _finish_point(self, status: str, reason: str | None) -> None:
         rpm, wob_set = self._queue.pop(0)
-        self.points.append(self.measure_point(rpm, wob_set, terminated))
+        self.points.append(self.measure_point(rpm, wob_set, status, reason))
+        if status == "aborted":  # the driller does not step the WOB further up at this speed
+            self._queue = [(r, w) for r, w in self._queue if not (r == rpm and w > wob_set)]
         if not self._queue:
             self._queue = self._next_stage()
         if self._queue:
             self._begin_point()
             return
         self.choice = choose(self.points, self.config)
+        if self.abort_torque_n_m is None:
+            self.choice["unchecked"] = self.choice["unchecked"] + ["torque trip: not set"]
         self.choice["time_s"] = self.step_count * self.control_dt_s
         self.choice["table"] = [dict(p) for p in self.points]
         self.history.append(self.choice)
         self.phase = "hold"
         self._hold_steps = 0
 
-    def measure_point(self, rpm: float, wob_set_n: float, terminated: bool = False) -> dict:
-        """The measures of the point just tested (from the samples of its measure window)."""
+    def measure_point(self, rpm: float, wob_set_n: float, status: str = "ok", reason: str | None = None) -> dict:
+        """The measures of the point just tested (from the samples of its measure window; NaN
+        for a point that tripped or ended before its window)."""
         s = {k: np.asarray(v, dtype=float) for k, v in self._samples.items()}
         dt = self.control_dt_s
         window_s = s["time_s"].size * dt
+        head = {"rpm": float(rpm), "wob_set_n": float(wob_set_n), "wob_n": float(wob_set_n), "status": status,
+                "reason": reason, "terminated": status == "terminated", "rop_source": self.config.rop_source,
+                "window_s": window_s}
+        if window_s == 0:
+            nan = math.nan
+            return {**head, "rop_m_s": nan, "rop_m_per_h": nan, "mean_wob_n": nan, "mean_tob_n_m": nan,
+                    "mean_bit_rpm": nan, "mean_bit_power_w": nan, "mse_pa": nan, "ssi": nan, "stick_fraction": nan,
+                    "max_surface_torque_n_m": nan, "shock_count": None, "shock_rate_1_s": None,
+                    "lateral": "not measured"}
         if self.config.rop_source == "bit-position":
             rop = (self._position_end - self._position_start) / window_s
         else:
@@ -517,14 +563,12 @@ class MSEAutodriller(Controller):
         w = s["bit_speed_rad_s"]
         power = float(np.mean(s["tob_n_m"] * w))
         mean_wob = float(s["wob_n"].mean())
-        point = {"rpm": float(rpm), "wob_set_n": float(wob_set_n), "wob_n": float(wob_set_n),
-                 "window_s": window_s, "rop_m_s": float(rop), "rop_m_per_h": float(rop) * 3600.0,
+        point = {**head, "rop_m_s": float(rop), "rop_m_per_h": float(rop) * 3600.0,
                  "mean_wob_n": mean_wob, "mean_tob_n_m": float(s["tob_n_m"].mean()),
                  "mean_bit_rpm": float(w.mean()) / RPM, "mean_bit_power_w": power,
                  "mse_pa": window_mse_pa(mean_wob, power, rop, self.bit_area_m2),
                  "ssi": stick_slip_severity(w), "stick_fraction": stick_fraction(w),
-                 "max_surface_torque_n_m": float(np.max(np.abs(s["surface_torque_n_m"]))),
-                 "terminated": bool(terminated), "rop_source": self.config.rop_source}
+                 "max_surface_torque_n_m": float(np.max(np.abs(s["surface_torque_n_m"])))}
         if self._contact_available and s["contact_force_n"].size:
             shocks = lateral_shocks(s["contact_force_n"], dt, self.config.shock_threshold_n)
             point.update(shock_count=shocks.count, shock_rate_1_s=shocks.rate_1_s, lateral="available")
@@ -537,19 +581,21 @@ class MSEAutodriller(Controller):
         out = super().describe()
         out.update({"config": self.config.as_dict(), "phase": self.phase,
                     "settle_steps": self.settle_steps, "measure_steps": self.measure_steps,
+                    "abort_torque_n_m": self.abort_torque_n_m,
                     "choice": None if self.choice is None else {k: v for k, v in self.choice.items() if k != "table"},
                     "tests": len(self.history)})
         return out
 
     def table(self) -> str:
         """The last test as a Markdown table (WOB, rpm, ROP m/h, MSE MPa, SSI, shocks/s)."""
-        rows = ["| WOB set kN | rpm | ROP m/h | MSE MPa | SSI | stick fraction | shocks / s | mean bit WOB kN |",
-                "|---|---|---|---|---|---|---|---|"]
+        rows = ["| WOB set kN | rpm | ROP m/h | MSE MPa | SSI | stick fraction | shocks / s | mean bit WOB kN | "
+                "max surface torque kN m | status |", "|---|---|---|---|---|---|---|---|---|---|"]
         chosen = None if self.choice is None else (self.choice["rpm"], self.choice["wob_n"])
         for p in sorted(self.points, key=lambda p: (p["wob_n"], p["rpm"])):
             mark = " **(chosen)**" if chosen == (p["rpm"], p["wob_n"]) else ""
             shocks = "n/a" if p["shock_rate_1_s"] is None else f"{p['shock_rate_1_s']:.3f}"
             rows.append(f"| {p['wob_n'] / 1e3:.0f}{mark} | {p['rpm']:.0f} | {p['rop_m_per_h']:.2f} | "
                         f"{p['mse_pa'] / 1e6:.1f} | {p['ssi']:.3f} | {p['stick_fraction']:.3f} | {shocks} | "
-                        f"{p['mean_wob_n'] / 1e3:.1f} |")
+                        f"{p['mean_wob_n'] / 1e3:.1f} | {p['max_surface_torque_n_m'] / 1e3:.1f} | "
+                        f"{p['status'] + (': ' + p['reason'] if p['reason'] else '')} |")
         return "\n".join(rows)
