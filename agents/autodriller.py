@@ -45,6 +45,10 @@ which ROP stops rising in proportion to WOB (in a drill-off test: the first WOB 
 gain per newton falls below ``founder_slope_fraction``, default 0.5, of the first step's).
 Above the founder point more weight only buys vibration and wear.
 
+**Ramps.**  Between set points the commands ramp linearly over ``ramp_s`` (5 s, inside the
+settle time), as drillers change the rotary speed; a 40 rpm step of the speed set point alone
+tripped the torque limit below.
+
 **Torque trip.**  A test point is abandoned when the surface torque exceeds
 ``abort_torque_fraction`` (0.75) of the env's twist-off torque, and the higher WOBs at that speed
 are skipped (a driller does not step the weight up after the top drive's torque limit trips); an
@@ -153,6 +157,10 @@ class AutodrillerConfig:
         autodriller feed (tau 5 s) settle the WOB and the vibration develops.
     measure_s : float
         Measure window per set point (s), in (0, 3600]: ROP, MSE, SSI and shocks over it.
+    ramp_s : float
+        The commands move linearly from the previous set point to the next over this time (s),
+        in [0, settle_s], inside the settle time (a driller ramps the rotary speed: a 40 rpm step
+        of the top drive's set point makes a surface-torque transient of 30 kN m, measured).
     objective : {"min-mse", "max-rop"}
         What the chosen set point optimises among those that meet the limits.
     search : {"grid", "coordinate"}
@@ -196,6 +204,7 @@ class AutodrillerConfig:
     wob_grid_n: tuple = (50e3, 75e3, 100e3, 125e3, 150e3)
     settle_s: float = 15.0
     measure_s: float = 20.0
+    ramp_s: float = 5.0
     objective: str = "min-mse"
     search: str = "grid"
     max_ssi: float = 0.5
@@ -215,6 +224,7 @@ class AutodrillerConfig:
         set_("wob_grid_n", _floats("wob_grid_n", self.wob_grid_n, 0.0, 1e7, " N"))
         set_("settle_s", _real("settle_s", self.settle_s, 0.0, MAX_PHASE_S, " s", low_open=True))
         set_("measure_s", _real("measure_s", self.measure_s, 0.0, MAX_PHASE_S, " s", low_open=True))
+        set_("ramp_s", _real("ramp_s", self.ramp_s, 0.0, self.settle_s, " s (at most settle_s)"))
         for name, choices in (("objective", OBJECTIVES), ("search", SEARCHES), ("rop_source", ROP_SOURCES)):
             if not isinstance(getattr(self, name), str) or getattr(self, name) not in choices:
                 raise ValueError(f"{name} must be one of {choices}, got {getattr(self, name)!r}")
@@ -408,6 +418,7 @@ class MSEAutodriller(Controller):
         twist = getattr(self.env, "twist_off_torque_n_m", None)
         self.abort_torque_n_m = (None if config.abort_torque_fraction is None or twist is None
                                  else config.abort_torque_fraction * float(twist))
+        self.ramp_steps = int(math.ceil(config.ramp_s / dt - 1e-9))
         self.bit_diameter_m = float(self.env.base_config.bit.bit_diameter_m)
         self.bit_area_m2 = bit_area_m2(self.bit_diameter_m)
         self.history: list[dict] = []
@@ -416,6 +427,10 @@ class MSEAutodriller(Controller):
     # ------------------------------------------------------------ schedule
     def _start_episode(self) -> None:
         self.step_count = 0  # env steps acted on this episode
+        # the ramp starts from the env's initial set points (where the episode starts drilling)
+        initial = (getattr(self.env, "initial_rpm", None), getattr(self.env, "initial_wob_n", None))
+        self._command = None if None in initial else (float(initial[0]), float(initial[1]))
+        self._target = None
         self._awaiting = False
         self.choice = None
         self.history = []
@@ -474,8 +489,23 @@ class MSEAutodriller(Controller):
                                "vibration from the step info)")
         return super().predict(observation, state=None, episode_start=None, deterministic=deterministic)
 
+    @property
+    def command(self) -> tuple[float, float] | None:
+        """The (rpm, WOB N) commanded at the last step (on the ramp towards :attr:`set_point`)."""
+        return self._command
+
+    def _next_command(self) -> tuple[float, float]:
+        target = self.set_point
+        if target != self._target:  # a new set point: ramp from the last command
+            self._target, self._ramp_from, self._ramp_k = target, self._command, 0
+        self._ramp_k += 1
+        if self._ramp_from is None or self._ramp_k >= self.ramp_steps:
+            return target
+        f = self._ramp_k / self.ramp_steps
+        return tuple(a + f * (b - a) for a, b in zip(self._ramp_from, target))
+
     def _act(self, obs, memory):
-        rpm, wob = self.set_point
+        rpm, wob = self._command = self._next_command()
         self._awaiting = True
         self.step_count += 1
         return self.to_action(np.full(obs.shape[0], rpm * RPM), np.full(obs.shape[0], wob), obs), memory

@@ -135,7 +135,7 @@ def drive(env, agent, seconds):
     return info
 
 
-GRID3 = dict(rpm_grid=(80.0, 120.0, 160.0), wob_grid_n=(75e3, 100e3, 125e3), settle_s=2.0, measure_s=3.0)
+GRID3 = dict(rpm_grid=(80.0, 120.0, 160.0), wob_grid_n=(75e3, 100e3, 125e3), settle_s=2.0, measure_s=3.0, ramp_s=0.0)
 
 
 # --------------------------------------------------------------------------- the step test
@@ -158,6 +158,24 @@ def test_step_test_picks_the_known_minimiser_and_measures_the_closed_forms():
     assert env.commands[-1] == (120.0, 100e3)
     # the test visited each point for settle + measure = 100 steps, WOB stepped inside each rpm
     assert env.commands[0] == (80.0, 75e3) and env.commands[100] == (80.0, 100e3) and env.commands[300] == (120.0, 75e3)
+
+
+def test_set_point_changes_ramp_inside_the_settle_time():
+    env = SyntheticDrillEnv(rop_lin, bowl(120.0, 100e3), lambda r, w: 0.1, lag_s=0.0)
+    env.initial_rpm, env.initial_wob_n = 110.0, 100e3  # as the drill_env envs: where the episode starts
+    agent = MSEAutodriller(env, AutodrillerConfig(**{**GRID3, "ramp_s": 1.0}))
+    drive(env, agent, 9 * 5.0 + 1.5)
+    # 20 steps of 0.05 s from (110, 100 kN) to the first point (80, 75 kN), then held
+    for k in range(25):
+        f = min(1.0, (k + 1) / 20)
+        assert env.commands[k] == pytest.approx((110.0 + f * (80.0 - 110.0), 100e3 + f * (75e3 - 100e3)), abs=2e-3)
+    # between points: from (80, 125 kN) to (120, 75 kN) over the first second of the new point
+    assert env.commands[300 + 9] == pytest.approx((80.0 + 0.5 * 40.0, 125e3 - 0.5 * 50e3), abs=2e-3)
+    # the measurement (after the settle) sees only the held set point: exact closed forms
+    assert agent.points[0]["rop_m_s"] == pytest.approx(rop_lin(80.0, 75e3), rel=1e-9)
+    assert (agent.choice["rpm"], agent.choice["wob_n"]) == (120.0, 100e3)
+    with pytest.raises(ValueError, match="ramp_s"):
+        AutodrillerConfig(settle_s=2.0, ramp_s=3.0)
 
 
 def test_vibration_limit_excludes_the_minimiser():
@@ -227,7 +245,7 @@ def test_max_rop_objective_and_flat_mse_founder_rule():
     # ROP proportional to rpm x min(WOB, 100 kN): the founder point is 100 kN at every speed
     rop = lambda r, w: 1e-9 * r * min(w, 100e3)  # noqa: E731
     flat = lambda r, w: 300e6  # noqa: E731
-    grid = dict(rpm_grid=(80.0, 160.0), wob_grid_n=(50e3, 75e3, 100e3, 125e3), settle_s=1.5, measure_s=2.0)
+    grid = dict(rpm_grid=(80.0, 160.0), wob_grid_n=(50e3, 75e3, 100e3, 125e3), settle_s=1.5, measure_s=2.0, ramp_s=0.0)
     env = SyntheticDrillEnv(rop, flat, lambda r, w: 0.1)
     agent = MSEAutodriller(env, AutodrillerConfig(**grid))
     drive(env, agent, 8 * 3.5 + 0.5)
@@ -246,7 +264,7 @@ def test_coordinate_search_and_retest():
     mse = bowl(160.0, 125e3)
     env = SyntheticDrillEnv(rop_lin, mse, lambda r, w: 0.1)
     cfg = AutodrillerConfig(rpm_grid=(80.0, 120.0, 160.0), wob_grid_n=(75e3, 100e3, 125e3), settle_s=1.5,
-                            measure_s=1.5, search="coordinate", retest_every_s=2.0)
+                            measure_s=1.5, search="coordinate", retest_every_s=2.0, ramp_s=0.0)
     agent = MSEAutodriller(env, cfg)
     assert cfg.n_points == 5
     drive(env, agent, 5 * 3.0 + 0.5)
