@@ -341,6 +341,7 @@ def test_benchmark_scores_depth_over_window_and_coverage():
     assert row["shock_rate_1_s"] == "not available" and row["lateral"] == "not available"
     assert row["mse_mpa"] == pytest.approx(bowl(120.0, 100e3)(120.0, 100e3) / 1e6, rel=1e-9)
     # the whole run from t = 0 includes the transient's 3x ROP over the first second
+    assert math.isnan(row["ssi_sub_median"])  # a 4 s window holds no 20 s sub-window
     whole = score_run(tr, 0.0, 6.0)
     assert whole["rop_m_per_h"] == pytest.approx(rop_lin(120.0, 100e3) * 3600 * (3 * 1 + 5) / 6, rel=1e-6)
     with pytest.raises(CoverageError):
@@ -348,6 +349,17 @@ def test_benchmark_scores_depth_over_window_and_coverage():
     del tr["bit_position_m"]
     with pytest.raises(ValueError, match="bit_position_m"):
         score_run(tr, 2.0, 6.0)
+
+
+def test_sub_window_ssi_is_the_median_over_20_s_windows():
+    from training.rop_benchmark import _sub_window_ssi
+
+    t = np.arange(3000) * 0.02  # three 20 s windows with SSI 0.3, 0.6, 0.3 (peaks sampled at 1 Hz x 50)
+    s = np.where((t >= 20) & (t < 40), 0.6, 0.3)
+    w = 10 * (1 + s * np.sin(2 * np.pi * t + 0.5 * np.pi))
+    assert _sub_window_ssi(w, 0.02) == pytest.approx(0.3, rel=1e-9)
+    assert _sub_window_ssi(w[:1500], 0.02) == pytest.approx(0.3, rel=1e-9)  # one whole window
+    assert math.isnan(_sub_window_ssi(w[:999], 0.02))
 
 
 def test_heldout_formations_lie_outside_the_training_ranges():
@@ -392,7 +404,8 @@ def test_short_autodriller_run_on_the_rgd_env():
     from training.rop_benchmark import formation_env, run_episode
     from training.suites import Formation
 
-    cfg = AutodrillerConfig(rpm_grid=(80.0, 160.0), wob_grid_n=(75e3, 125e3), settle_s=2.0, measure_s=3.0)
+    cfg = AutodrillerConfig(rpm_grid=(80.0, 160.0), wob_grid_n=(75e3, 125e3), settle_s=2.0, measure_s=3.0,
+                            ramp_s=1.0)
     kw = {"bit_law": "rgd", "initial_state": "steady", "warmup_s": 0.0}
     env, _ = formation_env("DrillEnv/StickSlip-v1", kw, Formation("default"), "config", 4 * 5.0 + 1.0)
     agent = MSEAutodriller(env, cfg)

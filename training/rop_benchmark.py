@@ -40,7 +40,8 @@ settle time.  Per run (:func:`score_run`): ROP = depth drilled over the window (
 ``info["bit_position_m"]``) / its length; SSI of the bit speed over the window; Teale's MSE from
 window means (:func:`agents.autodriller.window_mse_pa`); the lateral-shock rate from
 ``info["wall_contact_force_n"]`` where the env reports it, else "not available" (never 0);
-twist-off / termination; coverage (the share of the window the run covered; a run that ends
+``ssi_sub_median``, the median SSI over its 20 s sub-windows (the autodriller's measure
+window: SSI grows with the window length); twist-off / termination; coverage (the share of the window the run covered; a run that ends
 early without a termination raises :class:`training.evaluate.CoverageError`, there is no fallback
 window).  A terminated run is a failure: its ROP is what it drilled in the window over the whole
 window length (nothing after the failure), its SSI counts as +inf in the medians.
@@ -237,6 +238,7 @@ def score_run(traces: dict, t0: float, t1: float, run: str = "run",
     covered_window = mask.sum() * dt
     out.update(rop_m_per_h=rop * 3600.0, depth_m=depth,
                ssi=math.nan if terminated else stick_slip_severity(w),
+               ssi_sub_median=math.nan if terminated else _sub_window_ssi(w, dt),
                mse_mpa=window_mse_pa(wob.mean(), float(np.mean(tob * w)), depth / covered_window, area) / 1e6,
                mean_wob_kn=float(wob.mean()) / 1e3, mean_bit_rpm=float(w.mean()) * 60.0 / (2 * math.pi),
                mean_surface_rpm=float(np.mean(np.asarray(traces["surface_speed_rad_s"])[mask])) * 60.0 / (2 * math.pi),
@@ -247,6 +249,21 @@ def score_run(traces: dict, t0: float, t1: float, run: str = "run",
     else:
         out.update(shock_rate_1_s=NOT_AVAILABLE, shock_count=NOT_AVAILABLE, lateral=NOT_AVAILABLE)
     return out
+
+
+SSI_SUB_WINDOW_S = 20.0
+"""The sub-window (s) of ``ssi_sub_median``: the autodriller's default measure window."""
+
+
+def _sub_window_ssi(bit_speed, dt: float) -> float:
+    """Median SSI over consecutive non-overlapping :data:`SSI_SUB_WINDOW_S` sub-windows (the
+    SSI is a max - min statistic that grows with the window: this one compares with the step
+    test's own windows); NaN when the window is shorter than one sub-window."""
+    n = int(round(SSI_SUB_WINDOW_S / dt))
+    k = len(bit_speed) // n
+    if k == 0:
+        return math.nan
+    return float(np.median([stick_slip_severity(bit_speed[i * n:(i + 1) * n]) for i in range(k)]))
 
 
 # ------------------------------------------------------------------------------------ baselines
