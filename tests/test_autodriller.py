@@ -419,3 +419,32 @@ def test_short_autodriller_run_on_the_rgd_env():
     p0 = agent.points[0]
     i0, i1 = np.flatnonzero(np.isclose(t, 2.0))[0], np.flatnonzero(np.isclose(t, 5.0))[0]
     assert p0["rop_m_s"] == pytest.approx((z[i1] - z[i0]) / 3.0, rel=1e-9)
+
+
+@pytest.mark.slow
+def test_measured_mse_is_the_friction_line_in_steady_drilling():
+    # at 10 % damping, 200 rpm lies in the stable window of steady RGD drilling (docs/stability.md):
+    # the step test's MSE of a held point is then W/A + E, E on the friction line
+    # E = (1 - mu gamma zeta) eps + mu gamma W / (a d), d = WOB^-1(W) (drill_env.drag_bit), here for
+    # the held-out hard rock (eps 600 MPa, sigma 120 MPa) through the config route
+    from drill_env import drag_bit
+    from training.rop_benchmark import formation_env, run_episode
+    from training.suites import RGD_HELDOUT
+
+    hard = RGD_HELDOUT[1]
+    kw = {"bit_law": "rgd", "initial_state": "steady", "warmup_s": 0.0, "damping_ratio": 0.1}
+    env, _ = formation_env("DrillEnv/StickSlip-v1", kw, hard, "config", 25.0)
+    cfg = AutodrillerConfig(rpm_grid=(200.0,), wob_grid_n=(150e3,), settle_s=15.0, measure_s=10.0, ramp_s=5.0)
+    agent = MSEAutodriller(env, cfg)
+    run_episode(env, agent, 25.0, seed=0)
+    bit = env.unwrapped.base_config.bit
+    assert bit.drag_bit.intrinsic_specific_energy_pa == 600e6
+    p = agent.points[0]
+    w = p["mean_wob_n"]  # the bit's mean WOB over the window (the autodriller feed settles it to the set point)
+    assert w == pytest.approx(150e3, rel=0.02)
+    slope, intercept = drag_bit.friction_line(bit)
+    d = drag_bit.depth_for_wob(w, bit)
+    expected = w / AREA + intercept + slope * w / (bit.bit_radius_m * d)
+    assert p["ssi"] < 0.05 and p["status"] == "ok"
+    assert p["mse_pa"] == pytest.approx(expected, rel=0.01)
+    assert p["rop_m_s"] == pytest.approx(d * p["mean_bit_rpm"] / 60, rel=0.01)
