@@ -15,6 +15,8 @@ Baselines (each on every formation x seed):
 * ``mse-autodriller``: :class:`agents.autodriller.MSEAutodriller` (a step test, then the
   min-MSE set point within the vibration limits; ``--autodriller`` takes
   :class:`~agents.autodriller.AutodrillerConfig` fields as JSON);
+* ``rop-autodriller`` (optional, ``--baselines ... rop-autodriller``): the same test and limits
+  with ``objective="max-rop"``;
 * ``model:<path>``: a trained Stable-Baselines3 model (``--model``), on the env of its run's
   ``config.yml`` (env id and kwargs), the formation applied the same way.
 
@@ -78,6 +80,8 @@ DEFAULT_ENV = "DrillEnv/StickSlip-v1"
 DEFAULT_ENV_KWARGS = {"bit_law": "rgd", "warmup_s": 30.0, "warmup_jitter_s": 10.0}
 CONTROL_DT_S = 0.02
 BASELINES = ("centre", "corner", "mse-autodriller")
+OPTIONAL_BASELINES = ("rop-autodriller",)
+"""``rop-autodriller``: the same step test and limits with ``objective="max-rop"``."""
 ROUTES = ("reset-options", "config")
 POSITION_KEY = "bit_position_m"
 CONTACT_KEY = "wall_contact_force_n"
@@ -280,11 +284,13 @@ def make_agent(name: str, env, autodriller: AutodrillerConfig, model_path: str |
         return FixedSpeed(env, rpm=rpm, wob_n=wob)
     if name == "mse-autodriller":
         return MSEAutodriller(env, autodriller)
+    if name == "rop-autodriller":
+        return MSEAutodriller(env, replace(autodriller, objective="max-rop"))
     if name.startswith("model:"):
         from agents.residual import load_policy
 
         return load_policy(model_path, env)
-    raise ValueError(f"unknown baseline {name!r} (known: {BASELINES} and model:<path>)")
+    raise ValueError(f"unknown baseline {name!r} (known: {BASELINES + OPTIONAL_BASELINES} and model:<path>)")
 
 
 def run_one(name: str, formation: Formation, seed: int, env_id: str, env_kwargs: dict, route: str, settle_s: float,
@@ -292,7 +298,7 @@ def run_one(name: str, formation: Formation, seed: int, env_id: str, env_kwargs:
             model_path: str | None = None) -> tuple[dict, MSEAutodriller | None]:
     """One run (baseline x formation x seed): its row and, for the autodriller, the agent."""
     test_s = 0.0
-    if name == "mse-autodriller":
+    if name in ("mse-autodriller", "rop-autodriller"):
         dt = float(env_kwargs.get("control_dt_s", control_dt_s or 0.1))
         steps = (max(1, math.ceil(autodriller.settle_s / dt - 1e-9))
                  + max(1, math.ceil(autodriller.measure_s / dt - 1e-9)))
@@ -320,7 +326,7 @@ def run_one(name: str, formation: Formation, seed: int, env_id: str, env_kwargs:
     row["wall_s"] = wall
     if name in ("centre", "corner"):
         row["set_rpm"], row["set_wob_n"] = action_box(env)[name]
-    elif isinstance(agent, MSEAutodriller):
+    elif isinstance(agent, MSEAutodriller):  # mse- and rop-autodriller
         c = agent.choice
         if c is None:
             row.update(set_rpm=math.nan, set_wob_n=math.nan, chosen_feasible=None,
@@ -432,7 +438,7 @@ def summary_markdown(rows, agg, comparisons, tables, config) -> str:
               "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         note = ""
-        if r["baseline"] == "mse-autodriller":
+        if r["baseline"] in ("mse-autodriller", "rop-autodriller"):
             note = (r.get("chosen_rule") or "") + ("" if r.get("chosen_feasible") else f"; FLAG: {r.get('chosen_flag')}")
         lines.append(f"| {r['formation']} | {r['seed']} | {r['baseline']} | {_fmt(r.get('set_rpm'), 0)} | "
                      f"{_fmt(r.get('set_wob_n', math.nan) / 1e3 if isinstance(r.get('set_wob_n'), float) else None, 0)} | "
@@ -440,8 +446,8 @@ def summary_markdown(rows, agg, comparisons, tables, config) -> str:
                      f"{_fmt(r['shock_rate_1_s'], 3)} | {r['status']} | {note} |")
     if tables:
         lines += ["", "## The autodriller's step tests", ""]
-        for (fname, seed), text in tables.items():
-            lines += [f"### {fname}, seed {seed}", "", text, ""]
+        for (fname, seed, name), text in tables.items():
+            lines += [f"### {fname}, seed {seed}, {name}", "", text, ""]
     return "\n".join(lines) + "\n"
 
 
@@ -488,14 +494,14 @@ def benchmark(formations, baselines=BASELINES, models=(), env_id: str = DEFAULT_
                                      autodriller, path)
                 rows.append(row)
                 if agent is not None:
-                    tables[(f.name, seed)] = agent.table()
+                    tables[(f.name, seed, name)] = agent.table()
                 log(f"{f.name:20s} seed {seed} {name:18s} ROP {_fmt(row['rop_m_per_h'])} m/h  SSI "
                     f"{_fmt(row['ssi'], 3)}  MSE {_fmt(row['mse_mpa'], 1)} MPa  shocks {_fmt(row['shock_rate_1_s'], 3)}"
                     f"  {row['status']}  ({row['wall_s']:.0f} s)")
     agg = aggregate(rows)
-    comparisons = [c for c in (compare(rows, "mse-autodriller", "centre"), compare(rows, "mse-autodriller", "corner"))
-                   if c]
-    comparisons += [c for m in models if (c := compare(rows, f"model:{m}", "mse-autodriller"))]
+    auto = ("mse-autodriller", "rop-autodriller")
+    comparisons = [c for a in auto for ref in ("centre", "corner") if (c := compare(rows, a, ref))]
+    comparisons += [c for m in models for a in auto if (c := compare(rows, f"model:{m}", a))]
     ranges, source = rgd_training_ranges()
     config = {"env_id": env_id, "env_kwargs": {k: (str(v) if k == "config" else v) for k, v in env_kwargs.items()},
               "route": route, "suite": suite, "n_formations": len(formations), "seeds": list(seeds),
@@ -514,7 +520,7 @@ def main(argv=None) -> int:
     p.add_argument("--env-kwargs", default=json.dumps(DEFAULT_ENV_KWARGS), help="JSON dict of env keyword arguments")
     p.add_argument("--suite", default="rgd-heldout", choices=sorted(FORMATION_SUITES))
     p.add_argument("--formation-route", default="reset-options", choices=ROUTES)
-    p.add_argument("--baselines", nargs="*", default=list(BASELINES), choices=list(BASELINES))
+    p.add_argument("--baselines", nargs="*", default=list(BASELINES), choices=list(BASELINES + OPTIONAL_BASELINES))
     p.add_argument("--model", nargs="*", default=[])
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--seeds", type=int, default=3)
