@@ -31,8 +31,9 @@ It then holds the set point that minimises MSE (``objective="min-mse"``) or maxi
 at most 0.1 lateral shocks per second, no termination).  Why SSI <= 0.5: with
 SSI = (max - min) / (2 mean), SSI 1 is a bit that just stops once per cycle (full stick-slip);
 at SSI <= 0.5 the bit never drops below half its mean speed, so it never sticks: the
-benchmark's "bad" threshold (``training.evaluate.SSI_BAD``) and the usual boundary between
-mild and severe stick-slip in the industry's SSI classes.  0.1 shocks/s (one wall impact above
+benchmark's "bad" threshold (``training.evaluate.SSI_BAD``).  (Vendors' SSI classes differ in
+their definitions and bounds; 0.5 on this definition is a physical criterion, no sticking, not
+a quoted standard.)  0.1 shocks/s (one wall impact above
 10 kN every 10 s): a project choice, not an industry standard (shock limits are set per tool in
 g and counts per interval).
 
@@ -45,9 +46,16 @@ which ROP stops rising in proportion to WOB (in a drill-off test: the first WOB 
 gain per newton falls below ``founder_slope_fraction``, default 0.5, of the first step's).
 Above the founder point more weight only buys vibration and wear.
 
+**Min MSE is a weak ROP objective under the RGD law** (measured, docs/benchmark.md): MSE does
+not depend on the speed in steady drilling and, in the stick-slip of low speeds, comes out
+6-35 % lower than in steady drilling, so at 10 % damping the min-MSE choice is a stick-slipping
+80 rpm point at a third of the corner's ROP, while ``objective="max-rop"`` with the same limits
+holds the corner (200 rpm, 150 kN, SSI 0).  Both are offered; the benchmark runs the second as
+``rop-autodriller``.
+
 **Ramps.**  Between set points the commands ramp linearly over ``ramp_s`` (5 s, inside the
-settle time), as drillers change the rotary speed; a 40 rpm step of the speed set point alone
-tripped the torque limit below.
+settle time), as drillers change the rotary speed: without them the 40 rpm steps between the
+grid's speed columns tripped the torque limit (next paragraph) at 50 kN (measured).
 
 **Torque trip.**  A test point is abandoned when the surface torque exceeds
 ``abort_torque_fraction`` (0.75) of the env's twist-off torque, and the higher WOBs at that speed
