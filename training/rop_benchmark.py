@@ -43,7 +43,8 @@ settle time.  Per run (:func:`score_run`): ROP = depth drilled over the window (
 window means (:func:`agents.autodriller.window_mse_pa`); the lateral-shock rate from
 ``info["wall_contact_force_n"]`` where the env reports it, else "not available" (never 0);
 ``ssi_sub_median``, the median SSI over its 20 s sub-windows (the autodriller's measure
-window: SSI grows with the window length); twist-off / termination; coverage (the share of the window the run covered; a run that ends
+window: SSI grows with the window length); twist-off / termination; coverage (the share of the
+window the run covered; a run that ends
 early without a termination raises :class:`training.evaluate.CoverageError`, there is no fallback
 window).  A terminated run is a failure: its ROP is what it drilled in the window over the whole
 window length (nothing after the failure), its SSI counts as +inf in the medians.
@@ -194,7 +195,8 @@ def run_episode(env, agent, duration_s: float, seed: int, options: dict | None =
             twist = bool(info.get("twist_off", False)) and bool(terminated)
             break
     out = {k: v[:n].copy() for k, v in tr.items()}
-    out.update({"position0_m": position0, "terminated": bool(terminated), "twist_off": twist, "covered_s": float(out["time_s"][-1]) if n else 0.0,
+    out.update({"position0_m": position0, "terminated": bool(terminated), "twist_off": twist,
+                "covered_s": float(out["time_s"][-1]) if n else 0.0,
                 "duration_s": float(duration_s), "control_dt_s": dt, "formation_verified": verified,
                 "bit_diameter_m": float(u.base_config.bit.bit_diameter_m)})
     if contact is not None:

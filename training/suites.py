@@ -302,7 +302,8 @@ RGD_HELDOUT = (
        contact_strength_pa=30e6),
     _f("hard-rock", "a strong limestone / granite: eps and sigma doubled", intrinsic_specific_energy_pa=600e6,
        contact_strength_pa=120e6),
-    _f("low-friction", "a slick wear-flat contact (lubricating shale, oil-based mud)", contact_friction_coefficient=0.4),
+    _f("low-friction", "a slick wear-flat contact (lubricating shale, oil-based mud)",
+       contact_friction_coefficient=0.4),
     _f("high-friction", "an abrasive, high-friction contact", contact_friction_coefficient=0.8),
     _f("sharp-bit", "a new bit: short wear flats", wearflat_length_m=1.0e-3),
     _f("worn-bit", "a worn bit: long wear flats", wearflat_length_m=4.0e-3),
@@ -329,5 +330,6 @@ for _suite in SUITES.values():  # names are the keys of tables and traces
     assert len({s.name for s in _suite}) == len(_suite)
 
 __all__ = ["FORMATION_KEYS", "FORMATION_SUITES", "Formation", "RGD_ASSUMED_TRAINING_RANGES", "RGD_HELDOUT",
-           "RGD_NOMINAL", "rgd_training_ranges", "HELDOUT", "INITIAL_STATES", "NOMINAL", "QUICK", "SCENARIO_KEYS", "SUITES", "Scenario", "ScenarioError",
+           "RGD_NOMINAL", "rgd_training_ranges", "HELDOUT", "INITIAL_STATES", "NOMINAL", "QUICK", "SCENARIO_KEYS",
+           "SUITES", "Scenario", "ScenarioError",
            "parse_scenario"]
