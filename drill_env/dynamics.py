@@ -465,6 +465,26 @@ SIGNALS = (
 )
 """Signals every integrator records, SI units."""
 
+LATERAL_SIGNALS = (
+    "bha_lateral_m",
+    "wall_contact_force_n",
+    "whirl_cross_m2_s",
+    "whirl_r2_m2",
+)
+"""Lateral-vibration signals the reduced-order kernel records after :data:`SIGNALS` (SI): over
+the BHA nodes (the nodes of the bottom segment, the drill collar: from the bit up to the first
+change of outer diameter; nodes 20-24 of the paper's string, node 20 being the pipe/collar
+joint, whose wall geometry is the collar's) the largest radial displacement
+r = sqrt(v^2 + w^2) (m), the sum of v w' - w v' (m^2/s) and the sum of r^2 (m^2), and over
+every node the total normal wall contact force sum k_wall max(r - c, 0) (N; the law of
+:mod:`drill_env.wall`, 0 without the wall or lateral DOFs).  The whirl speed over a window is
+sum(v w' - w v') / sum(r^2): the r^2-weighted mean angular velocity of the BHA's orbit about
+the hole axis (positive in the string's sense of rotation), as
+:func:`drill_env.metrics.whirl_speed` defines it from sampled orbits."""
+
+RECORD_SIGNALS = SIGNALS + LATERAL_SIGNALS
+"""The columns of the reduced-order kernel's record (``drill_env.kernels.N_SIGNALS``)."""
+
 RGD_SIGNALS = (
     "depth_of_cut_m",
     "bit_position_m",

@@ -46,7 +46,8 @@ N_SCALARS = 21
 # points apply the bit forces; see "RGD drag bit" below)
 F_BIT_ROCK, F_LATERAL, F_TOP_DRIVE, F_WALL, F_COUPLING, F_CONST_FORCE, F_SUBSTEPS, F_RGD = range(8)
 N_FLAGS = 8
-N_SIGNALS = 10  # order of drill_env.dynamics.SIGNALS
+N_SIGNALS = 14  # order of drill_env.dynamics.RECORD_SIGNALS (SIGNALS, then LATERAL_SIGNALS)
+N_PAPER_SIGNALS = 10  # the first N_PAPER_SIGNALS columns are drill_env.dynamics.SIGNALS
 # RGD drag bit: per-row scalars (B, N_RGD_SCALARS) of the rgd entry points: bit radius a, zeta,
 # eps, sigma, l, d_f, mu, gamma, omega_s, blades n, beta = 2 pi / n, history cell beta / N,
 # the bit spring k_c in K, the autodriller gain k_ad and time constant tau_ad
@@ -248,11 +249,13 @@ def _tile_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, lam, ptr, id
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def _tile_record(X, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, val, row0, n_nodes, fl,
-                 rec, k_rec, rows, t0, rec_modal, alive, s1, s2, s3, s4, s5, lat_v, lat_w, lat2):
+def _tile_record(X, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, val, row0, clearance, fl,
+                 rec, k_rec, rows, t0, rec_modal, alive, s1, s2, s3, s4, s5, lat_v, lat_w, lat2, lat_x):
     """Write the signals of the tile's nb real strings into rec[k_rec, row]; mark non-finite
-    ones dead (their later records are NaN)."""
+    ones dead (their later records are NaN).  Columns: drill_env.dynamics.RECORD_SIGNALS (the
+    lateral ones, LATERAL_SIGNALS, from scratch lat_x (6, w)); recording only, no dynamics."""
     literally(w)
+    n_nodes = clearance.shape[0]
     rd = row0[M_READ]
     _row_dot(ptr, idx, val, rd + R_BIT_PHI, X, 0, s1, w)
     _row_dot(ptr, idx, val, rd + R_BIT_PHI, X, m, s2, w)
@@ -273,6 +276,36 @@ def _tile_record(X, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, va
         _row_dot(ptr, idx, val, row0[M_PW] + node, X, 0, lat_w, w)
         for b in range(w):
             lat2[b] = max(lat2[b], lat_v[b] * lat_v[b] + lat_w[b] * lat_w[b])
+    # lateral signals (LATERAL_SIGNALS): lat_x rows 0 largest BHA r^2, 1 wall contact force,
+    # 2 sum of v w' - w v' and 3 sum of r^2 over the BHA nodes; 4, 5 scratch (v', w').  The
+    # BHA: the nodes from the bit up to the first change of the wall clearance (outer diameter)
+    bha0 = n_nodes - 1
+    while bha0 > 0 and clearance[bha0 - 1] == clearance[n_nodes - 1]:
+        bha0 -= 1
+    wall = fl[F_WALL] != 0 and fl[F_LATERAL] != 0
+    for j in range(4):
+        for b in range(w):
+            lat_x[j, b] = 0.0
+    for node in range(n_nodes):
+        bha = node >= bha0
+        if not (wall or bha):
+            continue
+        _row_dot(ptr, idx, val, row0[M_PV] + node, X, 0, lat_v, w)
+        _row_dot(ptr, idx, val, row0[M_PW] + node, X, 0, lat_w, w)
+        c = clearance[node]
+        if wall:
+            for b in range(w):
+                r = math.sqrt(lat_v[b] * lat_v[b] + lat_w[b] * lat_w[b])
+                if r > c:
+                    lat_x[1, b] += sct[S_WALL_K, b] * (r - c)
+        if bha:
+            _row_dot(ptr, idx, val, row0[M_PV] + node, X, m, lat_x[4], w)
+            _row_dot(ptr, idx, val, row0[M_PW] + node, X, m, lat_x[5], w)
+            for b in range(w):
+                r2 = lat_v[b] * lat_v[b] + lat_w[b] * lat_w[b]
+                lat_x[0, b] = max(lat_x[0, b], r2)
+                lat_x[2, b] += lat_v[b] * lat_x[5, b] - lat_w[b] * lat_x[4, b]
+                lat_x[3, b] += r2
     for b in range(nb):
         row = rows[t0 + b]
         out = rec[k_rec, row]
@@ -309,6 +342,10 @@ def _tile_record(X, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, va
         out[7] = wob
         out[8] = rop
         out[9] = math.sqrt(lateral)
+        out[10] = math.sqrt(lat_x[0, b])
+        out[11] = lat_x[1, b]
+        out[12] = lat_x[2, b]
+        out[13] = lat_x[3, b]
         if rec_modal.shape[0] > 0:
             for i in range(m):
                 rec_modal[k_rec, row, i] = X[i, b]
@@ -345,6 +382,7 @@ def _run_tile(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, t
     lat_v = np.empty(w)
     lat_w = np.empty(w)
     lat2 = np.empty(w)
+    lat_x = np.empty((6, w))  # scratch of the lateral signals (_tile_record)
     sct = np.empty((N_SCALARS, w))
     fr = np.empty(w)
     ig = np.empty(w)
@@ -374,8 +412,9 @@ def _run_tile(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, t
     every = record_every * n_sub
     for step in range(n_total + 1):
         if every > 0 and step % every == 0 and k_rec < n_rec_max:
-            _tile_record(Xt, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, val, row0, clearance.shape[0],
-                         fl, rec_signals, k_rec, rows, t0, rec_modal, alive, s1, s2, s3, s4, s5, lat_v, lat_w, lat2)
+            _tile_record(Xt, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, val, row0, clearance,
+                         fl, rec_signals, k_rec, rows, t0, rec_modal, alive, s1, s2, s3, s4, s5, lat_v, lat_w, lat2,
+                         lat_x)
             k_rec += 1
             for b in range(nb):
                 if not alive[b] and dead_at[b] == 0:
@@ -528,6 +567,7 @@ def _run_tile_rgd(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cm
     lat_v = np.empty(w)
     lat_w = np.empty(w)
     lat2 = np.empty(w)
+    lat_x = np.empty((6, w))  # scratch of the lateral signals (_tile_record)
     sct = np.empty((N_SCALARS, w))
     rs = np.empty((N_RGD_SCALARS, w))
     fr = np.empty(w)
@@ -568,8 +608,9 @@ def _run_tile_rgd(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cm
     every = record_every * n_sub
     for step in range(n_total + 1):
         if every > 0 and step % every == 0 and k_rec < n_rec_max:
-            _tile_record(Xt, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, val, row0, clearance.shape[0],
-                         fl, rec_signals, k_rec, rows, t0, rec_modal, alive, s1, s2, s3, s4, s5, lat_v, lat_w, lat2)
+            _tile_record(Xt, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, val, row0, clearance,
+                         fl, rec_signals, k_rec, rows, t0, rec_modal, alive, s1, s2, s3, s4, s5, lat_v, lat_w, lat2,
+                         lat_x)
             _rgd_record(Xt, w, nb, fr, wa, sct, rs, zf, vf, rows, t0, hist_psi, hist_s, hist_meta, ptr, idx, val, rd,
                         m, rec_signals, rec_rgd, k_rec, alive)
             k_rec += 1

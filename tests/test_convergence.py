@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from drill_env.config import BitRockConfig, TopDriveConfig, khulief2007
-from drill_env.dynamics import SIGNALS, SimulationOptions, StringDynamics
+from drill_env.dynamics import RECORD_SIGNALS, SIGNALS, SimulationOptions, StringDynamics
 from drill_env.metrics import stick_slip_severity
 from drill_env.reduced import MAX_SUBSTEPS, RATE_STEP_LIMIT, ReducedOrderSimulator, friction_substeps
 from drill_env.simulation import simulate
@@ -100,7 +100,7 @@ def test_substeps_are_exactly_a_finer_step(dyn16):
     assert coarse.internal_dt_s == fine.internal_dt_s
     rec_c, st_c = _run(coarse, 2.0)
     rec_f, st_f = _run(fine, 2.0)
-    assert rec_c.shape == rec_f.shape == (101, len(SIGNALS))
+    assert rec_c.shape == rec_f.shape == (101, len(RECORD_SIGNALS))
     np.testing.assert_array_equal(rec_c, rec_f)
     np.testing.assert_array_equal(st_c.modal, st_f.modal)
     np.testing.assert_array_equal(st_c.frame_angle_rad, st_f.frame_angle_rad)

@@ -37,11 +37,13 @@ from ..config import DrillStringConfig
 from ..dynamics import SimulationOptions, StringDynamics
 from numba.typed import List
 
+from ..buckling import critical_wob_n
 from ..drag_bit import history_size
 from ..kernels import N_RGD_SCALARS, N_RGD_SIGNALS, N_SCALARS, N_SIGNALS, S_MU, etd2_run_groups, group_tiles
 from ..reduced import PARALLEL_MIN_ROWS, ReducedOrderSimulator
 from . import post
-from .params import RPM, SCENARIO_KEYS, SPEED_NOMINAL_RAD_S, TORQUE_NOMINAL_N_M, WOB_NOMINAL_N, StickSlipParams
+from .params import (BUCKLING_PENALTY_SCALE_N, FORMATION_KEYS, RPM, SPEED_NOMINAL_RAD_S, TORQUE_NOMINAL_N_M,
+                     WOB_NOMINAL_N, StickSlipParams)
 
 _HEAD_KEYS = post.INFO_KEYS[: post.I_MSE]  # the info keys every step reports
 NOISE_BLOCK = 256  # sensor-noise triples drawn at a time from a row's generator
@@ -55,12 +57,22 @@ def simulator_for(config: DrillStringConfig, options: SimulationOptions) -> Redu
     return ReducedOrderSimulator(StringDynamics(config, options))
 
 
-def scenario_config(base: DrillStringConfig, pipe_length_m: float | None) -> DrillStringConfig:
-    """``base`` with the drill pipe (first segment) ``pipe_length_m`` long."""
-    if pipe_length_m is None or pipe_length_m == base.segments[0].length_m:
-        return base
-    segments = (replace(base.segments[0], length_m=float(pipe_length_m)),) + base.segments[1:]
-    return base.with_changes(segments=segments)
+def scenario_config(base: DrillStringConfig, pipe_length_m: float | None,
+                    formation: dict | None = None) -> DrillStringConfig:
+    """``base`` with the drill pipe (first segment) ``pipe_length_m`` long and the drag bit's
+    formation (DragBitConfig fields, :data:`~drill_env.envs.params.FORMATION_KEYS`) changed to
+    ``formation``: the bit's cutting stiffness k_c = n a zeta eps is in the model's K, so a
+    formation is a string model of its own (one simulator each, shared by :func:`simulator_for`)."""
+    cfg = base
+    if pipe_length_m is not None and pipe_length_m != base.segments[0].length_m:
+        segments = (replace(base.segments[0], length_m=float(pipe_length_m)),) + base.segments[1:]
+        cfg = cfg.with_changes(segments=segments)
+    if formation:
+        drag = cfg.bit.drag_bit
+        changed = {k: float(v) for k, v in formation.items() if float(getattr(drag, k)) != float(v)}
+        if changed:
+            cfg = cfg.with_changes(bit=replace(cfg.bit, drag_bit=replace(drag, **changed)))
+    return cfg
 
 
 def _operator_list(simulators) -> List:
@@ -101,6 +113,7 @@ class StickSlipBatch:
         self.torque_cmd = np.zeros(B)
         self.target_speed = np.ones(B)  # the driller's set points (set-point task; rad/s, N)
         self.target_wob = np.ones(B)
+        self.wob_limit = np.zeros(B)  # the buckling-aware WOB limit of each row's string (N)
         self.scalars = np.zeros((B, N_SCALARS))
         self.rec = np.zeros((self.n_substeps + 1, B, N_SIGNALS))
         self._no_rec = np.zeros((0, B, N_SIGNALS))
@@ -121,6 +134,7 @@ class StickSlipBatch:
             self.rgd_scalars = np.zeros((B, N_RGD_SCALARS))
             self.rec_rgd = np.zeros((self.n_substeps + 1, B, N_RGD_SIGNALS))
             self._no_rec_rgd = np.zeros((0, B, N_RGD_SIGNALS))
+        self._post_rgd = self.rec_rgd if self.rgd else np.zeros((0, B, N_RGD_SIGNALS))  # bit positions, or none
         # post-processing state
         self.hist = np.zeros((B, 3, p.n_history))
         self.hist_pos = np.zeros(B, dtype=np.int64)
@@ -146,7 +160,7 @@ class StickSlipBatch:
         self.reward = np.zeros(B)
         self.terminated = np.zeros(B, dtype=bool)
         self.info = np.zeros((B, post.N_INFO))
-        self.scenario = {k: np.zeros(B) for k in SCENARIO_KEYS}
+        self.scenario = {k: np.zeros(B) for k in p.scenario_keys}
         self.pp = self._constants()
         self.ap = self._action_constants()
         self._scenario_info: list[dict] = [{} for _ in range(B)]
@@ -182,6 +196,14 @@ class StickSlipBatch:
         # steps an episode lasts (for the twist-off penalty): the time limit, else 60 s
         pp[post.P_EPISODE_STEPS] = p.max_episode_steps or int(math.ceil(60.0 / p.control_dt_s))
         pp[post.P_DIVERGED_SPEED] = post.DIVERGED_SPEED_FACTOR * p.config.top_drive.max_speed_rad_s
+        pp[post.P_ROP_LIMITS] = 1.0 if p.rop_limits_task else 0.0
+        pp[post.P_W_LAT] = p.reward_lateral
+        pp[post.P_W_BUCK] = p.reward_buckling
+        pp[post.P_SHOCK] = p.lateral_shock_threshold_n
+        pp[post.P_BUCK_SCALE] = BUCKLING_PENALTY_SCALE_N
+        # the BHA's radial clearance (the bit node's: the bottom segment's, LATERAL_SIGNALS)
+        seg = p.config.segments[-1]
+        pp[post.P_BHA_CLEARANCE] = max((p.config.wall.hole_diameter_m - seg.outer_diameter_m) / 2.0, 1e-6)
         return pp
 
     def _action_constants(self) -> np.ndarray:
@@ -202,10 +224,16 @@ class StickSlipBatch:
     def simulator_of(self, scenario: dict) -> ReducedOrderSimulator:
         """The (cached) simulator of a scenario's string model: pipe length and damping."""
         p = self.params
-        cfg = scenario_config(p.config, scenario["pipe_length_m"])
+        cfg = self.scenario_config_of(scenario)
         opts = SimulationOptions(modes_per_kind=p.n_modes, damping_ratio=scenario["damping_ratio"],
                                  coupling=p.coupling, sim_dt_s=p.sim_dt_s)
         return simulator_for(cfg, opts)
+
+    def scenario_config_of(self, scenario: dict) -> DrillStringConfig:
+        """The drill string of a scenario: pipe length and (drag bit) formation."""
+        p = self.params
+        formation = {k: scenario[k] for k in FORMATION_KEYS} if self.rgd else None
+        return scenario_config(p.config, scenario["pipe_length_m"], formation)
 
     def _model_index(self, sim: ReducedOrderSimulator) -> int:
         for k, s in enumerate(self.simulators):
@@ -243,10 +271,10 @@ class StickSlipBatch:
 
     def _post(self, rows, first, count, is_reset):
         fn = post.post_process_parallel if rows.shape[0] >= PARALLEL_MIN_ROWS else post.post_process
-        fn(rows, self.rec, first, count, is_reset, self.a_clip, self.prev_action, self.hist, self.hist_pos,
-           self.hist_count, self.stats, self.last, self.start_signals, self.speed_set, self.wob_set, self.torque_cmd,
-           self.hook0, self.steps, self.pp, self.noise, self.noise_pos, self.target_speed, self.target_wob,
-           self.tel_queue, self.tel_head, self.tel_len, self.tel_value, self.tel_sent, self.obs, self.obs_low,
+        fn(rows, self.rec, self._post_rgd, first, count, is_reset, self.a_clip, self.prev_action, self.hist,
+           self.hist_pos, self.hist_count, self.stats, self.last, self.start_signals, self.speed_set, self.wob_set,
+           self.torque_cmd, self.hook0, self.steps, self.pp, self.noise, self.noise_pos, self.target_speed,
+           self.target_wob, self.wob_limit, self.tel_queue, self.tel_head, self.tel_len, self.tel_value, self.tel_sent, self.obs, self.obs_low,
            self.obs_high, self.reward, self.terminated, self.info)
 
     def _refill_noise(self, rows, rngs) -> None:
@@ -276,9 +304,10 @@ class StickSlipBatch:
             if self.sim_index[r] != k:
                 self.sim_index[r] = k
                 regroup = True
-            for key in SCENARIO_KEYS:
+            for key in p.scenario_keys:
                 self.scenario[key][r] = scenario[key]
-            self._scenario_info[r] = {key: float(scenario[key]) for key in SCENARIO_KEYS}
+            self._scenario_info[r] = {key: float(scenario[key]) for key in p.scenario_keys}
+            self.wob_limit[r] = p.buckling_wob_fraction * critical_wob_n(sim.dynamics.config)
             self.scalars[r] = sim.scalar_parameters()
             self.scalars[r, S_MU] = scenario["friction_coefficient"]
             if self.rgd:

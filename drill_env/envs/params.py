@@ -35,7 +35,44 @@ SET_POINT_DAMPING_GRID = (0.0025, 0.005, 0.01, 0.015)
 MAX_EPISODE_S = 1e5
 MAX_WARMUP_S = 3600.0
 JITTER_LEVELS = 32  # warm-up lengths drawn (warmup_s + warmup_jitter_s * k / 31, k = 0 ... 31)
-TASKS = ("rop", "set-point")
+TASKS = ("rop", "set-point", "rop-limits")
+
+#: the ROP task on the drag-bit law (``task="rop-limits"``, ``DrillEnv/StickSlip-v2``): the
+#: formation, the DragBitConfig fields a reset option may set (``reset(options={...})``)
+FORMATION_KEYS = ("intrinsic_specific_energy_pa", "contact_strength_pa", "contact_friction_coefficient",
+                  "cutting_force_ratio", "wearflat_length_m")
+#: the values a formation reset option may take (SI): physically meaningful bounds, far wider
+#: than the training ranges (held-out formations are drawn between the two)
+FORMATION_LIMITS = {
+    "intrinsic_specific_energy_pa": (1e6, 5e9),   # eps: 1 MPa (unconsolidated) to 5 GPa (hard rock)
+    "contact_strength_pa": (0.0, 5e9),            # sigma under the wear flats
+    "contact_friction_coefficient": (0.0, 2.0),   # mu of the wear-flat contact
+    "cutting_force_ratio": (0.05, 5.0),           # zeta = W_c / (a eps d)
+    "wearflat_length_m": (0.0, 0.05),             # total wear-flat length l over the blades
+}
+#: with ``randomize=True`` (the v2 ids' default) each reset draws every formation parameter
+#: uniformly from its TRAINING range (the defaults of DragBitConfig lie inside each)
+RGD_TRAINING_RANGES = {
+    "intrinsic_specific_energy_pa": (200e6, 450e6),
+    "contact_strength_pa": (40e6, 80e6),
+    "contact_friction_coefficient": (0.4, 0.8),
+    "cutting_force_ratio": (0.6, 1.0),
+    "wearflat_length_m": (1.0e-3, 3.0e-3),
+}
+#: the ROP the v2 reward's ROP term is divided by (m/h): about the default formation's steady
+#: ROP at 100 kN and 80 rpm (13.2 m/h at 110 rpm; depth of cut 2.0 mm/rev)
+ROP_REFERENCE_M_H = 10.0
+#: the observations the rop-limits task (observe="full") appends, with their (low, high) bounds:
+#: the BHA's largest lateral displacement over its radial clearance, the step's peak wall
+#: contact force over lateral_shock_threshold_n, the whirl ratio of the step, the step's ROP
+#: (bit displacement / step duration) over rop_reference_m_h
+LATERAL_OBSERVATIONS = {"bha_clearance_use": (0.0, 4.0), "contact_force": (0.0, 20.0),
+                        "whirl_ratio": (-10.0, 10.0), "rop": (-5.0, 10.0)}
+#: the fraction of the string's critical (lowest lateral buckling) WOB above which the v2
+#: reward penalises the mean WOB at the bit (drill_env.buckling.critical_wob_n)
+BUCKLING_WOB_FRACTION = 1.0
+#: the v2 buckling penalty is per this much mean WOB above the limit (N)
+BUCKLING_PENALTY_SCALE_N = 10e3
 
 
 #: bounds that keep a step, a reset and the buffers of an env finite in time and memory
@@ -139,6 +176,11 @@ class StickSlipParams:
     warmup_jitter_s: float | None = None
     wob_law: str | None = None
     bit_law: str | None = None
+    reward_lateral: float | None = None
+    reward_buckling: float | None = None
+    lateral_shock_threshold_n: float = 10e3
+    buckling_wob_fraction: float = BUCKLING_WOB_FRACTION
+    rop_reference_m_h: float | None = None
     config: DrillStringConfig | None = field(default=None, compare=False)
 
     def __post_init__(self):
@@ -163,6 +205,10 @@ class StickSlipParams:
                 raise ValueError(f"bit_law must be 'paper', 'rgd' or None, got {self.bit_law!r}")
             base = base.with_changes(bit=replace(base.bit, bit_law=self.bit_law))
         set_("bit_law", base.bit.bit_law)
+        rop_limits = self.task == "rop-limits"
+        if rop_limits and self.bit_law != "rgd":
+            raise ValueError("task='rop-limits' needs bit_law='rgd' (its ROP is the drag bit's emergent ROP), "
+                             f"got bit_law={self.bit_law!r}")
         if not base.bit.depth_of_cut_m > 0.0:  # the ROP reward and observation are over the nominal ROP
             raise ValueError(f"config.bit.depth_of_cut_m must be > 0 m in the environments (the ROP terms are "
                              f"normalised by the nominal ROP), got {base.bit.depth_of_cut_m!r}")
@@ -173,7 +219,22 @@ class StickSlipParams:
         if self.control_dt_s is None:
             set_("control_dt_s", 0.02 if set_point else 0.1)
         if self.reward_rop is None:
-            set_("reward_rop", 0.0 if set_point else 0.5)
+            set_("reward_rop", 0.0 if set_point else 1.0 if rop_limits else 0.5)
+        # the ROP task on the drag bit (rop-limits) also pays for lateral shocks and WOB above
+        # the buckling-aware limit; the other tasks do not (weights 0 unless given)
+        for name, default in (("reward_lateral", 1.0), ("reward_buckling", 1.0)):
+            if getattr(self, name) is None:
+                set_(name, default if rop_limits else 0.0)
+            _non_negative(name, getattr(self, name))
+            set_(name, float(getattr(self, name)))
+        if self.rop_reference_m_h is None:
+            set_("rop_reference_m_h", ROP_REFERENCE_M_H)
+        set_("rop_reference_m_h", _number("rop_reference_m_h", self.rop_reference_m_h, 0.0, 1e3, " m/h",
+                                          low_open=True))
+        set_("lateral_shock_threshold_n", _number("lateral_shock_threshold_n", self.lateral_shock_threshold_n,
+                                                  0.0, 1e9, " N", low_open=True))
+        set_("buckling_wob_fraction", _number("buckling_wob_fraction", self.buckling_wob_fraction, 0.0, 10.0,
+                                              low_open=True))
         if self.warmup_jitter_s is None:
             set_("warmup_jitter_s", 10.0 if set_point else 0.0)
         set_("warmup_jitter_s", _number("warmup_jitter_s", self.warmup_jitter_s, 0.0, MAX_WARMUP_S, " s"))
@@ -311,8 +372,15 @@ class StickSlipParams:
         return self.task == "set-point"
 
     @property
+    def rop_limits_task(self) -> bool:
+        """The ROP task on the drag bit with the model's limits (``DrillEnv/StickSlip-v2``)."""
+        return self.task == "rop-limits"
+
+    @property
     def n_obs(self) -> int:
         n = 12 if self.observe == "full" else (11 if self.telemetry_period_s is not None else 9)
+        if self.rop_limits_task and self.observe == "full":
+            n += len(LATERAL_OBSERVATIONS)
         return n + (2 if self.set_point_task else 0)
 
     @property
@@ -321,11 +389,18 @@ class StickSlipParams:
                "action": self.reward_action}
         if self.set_point_task:
             out.update({"tracking": self.reward_tracking, "wob": self.reward_wob, "twist_off": self.reward_twist_off})
+        if self.rop_limits_task:
+            out.update({"lateral": self.reward_lateral, "buckling": self.reward_buckling,
+                        "twist_off": self.reward_twist_off})
         return out
 
     @property
     def rop_nominal_m_s(self) -> float:
-        """ROP at the nominal speed and the configured depth of cut (the paper's 6.6 m/h)."""
+        """The ROP (m/s) the ROP reward and observation are divided by: the paper law's ROP at the
+        nominal speed and the configured depth of cut (6.6 m/h); ``rop_reference_m_h``
+        (10 m/h) in the rop-limits task."""
+        if self.rop_limits_task:
+            return self.rop_reference_m_h / 3600.0
         return self.config.bit.depth_of_cut_m * SPEED_NOMINAL_RAD_S / (2 * math.pi)
 
     def observation_bounds(self):
@@ -340,6 +415,9 @@ class StickSlipParams:
             tel = self.telemetry_period_s is not None
             low = [-2, -10, 0, -2, 0, -2, 0, -10, 0] + ([-2, 0] if tel else [])
             high = [6, 10, 2, 4, 4, 6, 6, 10, 10] + ([6, 10] if tel else [])
+        if self.rop_limits_task and self.observe == "full":
+            low = low + [lo for lo, _ in LATERAL_OBSERVATIONS.values()]
+            high = high + [hi for _, hi in LATERAL_OBSERVATIONS.values()]
         if self.set_point_task:
             low, high = low + [0, 0], high + [4, 4]
         return np.array(low, dtype=np.float32), np.array(high, dtype=np.float32)
@@ -372,13 +450,19 @@ class StickSlipParams:
             a0 = 2.0 * (np.asarray(torque_n_m, dtype=float) - lo) / (hi - lo) - 1.0
         return np.broadcast_arrays(a0, a1)
 
+    @property
+    def scenario_keys(self) -> tuple:
+        """The keys of a scenario (and of ``info["scenario"]``): SCENARIO_KEYS, and with the drag
+        bit (``bit_law="rgd"``) the formation, FORMATION_KEYS."""
+        return SCENARIO_KEYS + (FORMATION_KEYS if self.bit_law == "rgd" else ())
+
     def draw_scenario(self, rng: np.random.Generator | None, options: dict | None = None) -> dict:
         """The scenario of one episode: defaults, then (``randomize``) draws from ``rng`` in a
         fixed order, then the reset ``options`` overrides (validated)."""
         if options is not None and not isinstance(options, Mapping):
             raise ValueError(f"reset options must be a dict or None, got {type(options).__name__}")
         options = dict(options or {})
-        allowed = set(SCENARIO_KEYS) | {"initial_state"}
+        allowed = set(self.scenario_keys) | {"initial_state"}
         unknown = set(options) - allowed
         if unknown:
             raise ValueError(f"unknown reset option(s) {sorted(unknown)}; allowed: {sorted(allowed)}")
@@ -389,6 +473,9 @@ class StickSlipParams:
             "damping_ratio": self.damping_ratio,
             "rpm": self.initial_rpm,
         }
+        if self.bit_law == "rgd":  # the formation of the drag bit (DragBitConfig)
+            drag = self.config.bit.drag_bit
+            scenario.update({key: float(getattr(drag, key)) for key in FORMATION_KEYS})
         if self.set_point_task:
             if self.randomize:
                 scenario["friction_coefficient"] = float(rng.uniform(*SET_POINT_FRICTION_RANGE))
@@ -398,6 +485,13 @@ class StickSlipParams:
             if self.draw_set_points:
                 scenario["rpm"] = float(rng.uniform(*self.set_point_rpm_range))
                 scenario["wob_n"] = float(rng.uniform(*self.set_point_wob_range_n))
+        elif self.randomize and self.rop_limits_task:
+            # the formation from its training ranges, then the initial set points (the string,
+            # its damping and the paper law's friction, unused by the drag bit, stay the default)
+            for key in FORMATION_KEYS:
+                scenario[key] = float(rng.uniform(*RGD_TRAINING_RANGES[key]))
+            scenario["wob_n"] = float(rng.uniform(*WOB_RANGE_N))
+            scenario["rpm"] = float(rng.uniform(*RPM_RANGE))
         elif self.randomize:
             scenario["friction_coefficient"] = float(rng.uniform(*FRICTION_RANGE))
             scenario["wob_n"] = float(rng.uniform(*WOB_RANGE_N))
@@ -411,6 +505,14 @@ class StickSlipParams:
                     raise ValueError(f"reset option {key} must be a number, got {value!r}")
                 if not math.isfinite(value) or value < 0:
                     raise ValueError(f"reset option {key} must be a finite number >= 0, got {value!r}")
+                scenario[key] = float(value)
+        for key in FORMATION_KEYS:
+            if key in options:
+                value = options[key]
+                lo, hi = FORMATION_LIMITS[key]
+                if not (is_number(value) and math.isfinite(value) and lo <= value <= hi):
+                    raise ValueError(f"reset option {key} must be a finite number in [{lo:g}, {hi:g}] "
+                                     f"(DragBitConfig.{key}, SI), got {value!r}")
                 scenario[key] = float(value)
         if scenario["pipe_length_m"] <= 0 or scenario["pipe_length_m"] > 20e3:
             raise ValueError(f"reset option pipe_length_m must be in (0, 20000] m, got {scenario['pipe_length_m']!r}")

@@ -14,19 +14,22 @@ import math
 
 from numba import njit, prange
 
-from ..kernels import FASTMATH, N_SIGNALS
+from ..kernels import FASTMATH, N_PAPER_SIGNALS, N_SIGNALS
 from ..metrics import (SSI_MIN_MEAN_SPEED_RAD_S, STICK_THRESHOLD_RAD_S, TORQUE_FLUCTUATION_MIN_MEAN_N_M,
                        teale_mse)
 
-# signal columns of the kernel record (drill_env.dynamics.SIGNALS)
-SURF_SPEED, SURF_TORQUE, MOTOR, HOOK, BIT_ANGLE, BIT_SPEED, TOB, WOB, ROP, LATERAL = range(N_SIGNALS)
+# signal columns of the kernel record (drill_env.dynamics.RECORD_SIGNALS: SIGNALS, LATERAL_SIGNALS)
+(SURF_SPEED, SURF_TORQUE, MOTOR, HOOK, BIT_ANGLE, BIT_SPEED, TOB, WOB, ROP, LATERAL, BHA_LATERAL, CONTACT,
+ WHIRL_CROSS, WHIRL_R2) = range(N_SIGNALS)
+# column of the bit's axial position U_b = Z + u_b in the RGD record (drill_env.dynamics.RGD_SIGNALS)
+RGD_BIT_POSITION = 1
 
 # env constants (indices into the float parameter array)
 (P_W_SS, P_W_ROP, P_W_TQ, P_W_ACT, P_SPEED_NOM, P_TORQUE_NOM, P_WOB_NOM, P_ROP_NOM, P_SOFT, P_TWIST,
  P_NOISE, P_TORQUE_MODE, P_SURFACE, P_TEL_PERIOD, P_TEL_DELAY, P_CONTROL_DT, P_SIM_DT, P_BIT_AREA,
  P_STICK, P_SET_POINT_TASK, P_W_TRACK, P_TOLERANCE, P_W_WOB, P_W_TWIST, P_TRIM, P_EPISODE_STEPS,
- P_DIVERGED_SPEED) = range(27)
-N_PARAMS = 27
+ P_DIVERGED_SPEED, P_ROP_LIMITS, P_W_LAT, P_W_BUCK, P_SHOCK, P_BHA_CLEARANCE, P_BUCK_SCALE) = range(33)
+N_PARAMS = 33
 
 # window statistics per row: mean, std, max, min of the three window signals (max and min
 # of the bit speed and the surface torque only), stick fraction of the bit
@@ -40,10 +43,14 @@ INFO_KEYS = ("reward_stick_slip", "reward_rop", "reward_torque", "reward_action"
              "surface_torque_fluctuation", "motor_torque_n_m", "hook_load_n", "tob_n_m", "wob_n", "rop_m_per_h",
              "max_lateral_m", "speed_set_point_rad_s", "wob_set_point_n", "torque_command_n_m", "time_s",
              "reward_tracking", "reward_wob", "reward_twist_off", "target_speed_rad_s", "target_wob_n",
-             "window_surface_speed_rad_s", "mse_pa", "twist_off", "diverged")
+             "window_surface_speed_rad_s", "reward_lateral", "reward_buckling", "rop_m_s", "bha_lateral_m",
+             "wall_contact_force_n", "whirl_speed_rad_s", "whirl_ratio", "lateral_shock_count", "wob_limit_n",
+             "mse_pa", "twist_off", "diverged")
 (I_R_SS, I_R_ROP, I_R_TQ, I_R_ACT, I_SSI, I_STICK, I_BIT_SPEED, I_SURF_SPEED, I_SURF_TORQUE, I_TQ_FLUCT, I_MOTOR,
  I_HOOK, I_TOB, I_WOB, I_ROP, I_LATERAL, I_SPEED_SET, I_WOB_SET, I_TORQUE_CMD, I_TIME, I_R_TRACK, I_R_WOB,
- I_R_TWIST, I_TARGET_SPEED, I_TARGET_WOB, I_WINDOW_SURF_SPEED, I_MSE, I_TWIST_OFF, I_DIVERGED) = range(len(INFO_KEYS))
+ I_R_TWIST, I_TARGET_SPEED, I_TARGET_WOB, I_WINDOW_SURF_SPEED, I_R_LAT, I_R_BUCK, I_ROP_STEP, I_BHA_LATERAL,
+ I_CONTACT, I_WHIRL_SPEED, I_WHIRL_RATIO, I_SHOCKS, I_WOB_LIMIT, I_MSE, I_TWIST_OFF,
+ I_DIVERGED) = range(len(INFO_KEYS))
 N_INFO = len(INFO_KEYS)
 STICK_THRESHOLD = STICK_THRESHOLD_RAD_S
 #: a sample of the string counts as diverged when a signal is not finite or exceeds
@@ -95,16 +102,16 @@ def _extremes(x, n):
 
 
 @njit(cache=True)
-def _post_row(b, rec, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats, last,
-              start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed,
-              target_wob, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward,
+def _post_row(b, rec, rec_rgd, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats,
+              last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed,
+              target_wob, wob_limit, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward,
               terminated, info):
     n_hist = hist.shape[2]
     # ------------------------------------------------ samples of this step
     finite = True
     speed_limit = pp[P_DIVERGED_SPEED]
     for k in range(first, first + count):
-        for s in range(N_SIGNALS):
+        for s in range(N_PAPER_SIGNALS):  # the lateral signals are finite with these (same state)
             if not abs(rec[k, b, s]) <= DIVERGED_LIMIT:  # also False for NaN
                 finite = False
         if abs(rec[k, b, BIT_SPEED]) > speed_limit or abs(rec[k, b, SURF_SPEED]) > speed_limit:
@@ -152,8 +159,46 @@ def _post_row(b, rec, first, count, is_reset, a_clip, prev_action, hist, hist_po
     r_wob = 0.0
     r_twist = 0.0
     set_point_task = pp[P_SET_POINT_TASK] > 0.5
+    rop_limits = pp[P_ROP_LIMITS] > 0.5
     twist_off = False
     mse = 0.0  # reported after finite steps only
+    r_lat = 0.0
+    r_buck = 0.0
+    # lateral vibration of the step (of the one sample after a reset): peak BHA displacement and
+    # wall contact force, r^2-weighted whirl speed, shocks (rising crossings of the threshold,
+    # the sample before the step included), and the ROP as the bit's displacement over the step
+    k_last = first + count - 1
+    bha_peak = 0.0
+    contact_peak = 0.0
+    cross = 0.0
+    r2 = 0.0
+    spin = 0.0
+    shocks = 0.0
+    excess = 0.0
+    threshold = pp[P_SHOCK]
+    for k in range(first, first + count):
+        bha_peak = max(bha_peak, rec[k, b, BHA_LATERAL])
+        f_k = rec[k, b, CONTACT]
+        contact_peak = max(contact_peak, f_k)
+        cross += rec[k, b, WHIRL_CROSS]
+        r2 += rec[k, b, WHIRL_R2]
+        spin += rec[k, b, BIT_SPEED]
+        excess += max(0.0, f_k - threshold)
+        if f_k > threshold and (k == 0 or not rec[k - 1, b, CONTACT] > threshold) and not is_reset:
+            shocks += 1.0
+    spin /= count
+    whirl_speed = cross / r2 if r2 > 0.0 else 0.0
+    whirl_ratio = whirl_speed / max(abs(spin), SSI_MIN_MEAN_SPEED_RAD_S) * (1.0 if spin >= 0.0 else -1.0)
+    if rec_rgd.shape[0] > 0 and not is_reset:
+        rop_step = (rec_rgd[k_last, b, RGD_BIT_POSITION] - rec_rgd[first - 1, b, RGD_BIT_POSITION]) / (
+            count * pp[P_SIM_DT])
+    else:
+        rop_step = 0.0
+        for k in range(first, first + count):
+            rop_step += rec[k, b, ROP]
+        rop_step /= count
+    if not (finite and math.isfinite(bha_peak + contact_peak + whirl_ratio + whirl_speed + rop_step)):
+        bha_peak = contact_peak = whirl_speed = whirl_ratio = rop_step = shocks = excess = 0.0
     if not is_reset:
         mean_bit = stats[b, ST_MEAN]
         if finite:
@@ -181,7 +226,16 @@ def _post_row(b, rec, first, count, is_reset, a_clip, prev_action, hist, hist_po
                 r_wob = -pp[P_W_WOB] * abs(wob_set[b] - target_wob[b]) / max(pp[P_TRIM] * target_wob[b], 1.0)
             else:
                 r_ss = -pp[P_W_SS] * (dev / count) / max(mean_bit, 1.0)
-            r_rop = pp[P_W_ROP] * (rop / count) / pp[P_ROP_NOM]
+            if rop_limits:
+                # the ROP that drilled (displacement over the step), lateral shocks (the mean
+                # excess of the contact force over the threshold, in thresholds) and the applied
+                # WOB (its set point: the draw-works follows it, and the time-mean WOB at the
+                # bit is it) above the buckling-aware limit (per P_BUCK_SCALE, 10 kN)
+                r_rop = pp[P_W_ROP] * rop_step / pp[P_ROP_NOM]
+                r_lat = -pp[P_W_LAT] * (excess / count) / threshold
+                r_buck = -pp[P_W_BUCK] * max(0.0, wob_set[b] - wob_limit[b]) / pp[P_BUCK_SCALE]
+            else:
+                r_rop = pp[P_W_ROP] * (rop / count) / pp[P_ROP_NOM]
             r_tq = -pp[P_W_TQ] * max(0.0, tq_max - pp[P_SOFT]) / pp[P_TORQUE_NOM]
             twist_off = tq_abs > pp[P_TWIST]
             mse = teale_mse(wob_sum / count, power / count, rop / count, pp[P_BIT_AREA])
@@ -191,10 +245,12 @@ def _post_row(b, rec, first, count, is_reset, a_clip, prev_action, hist, hist_po
         da1 = a_clip[b, 1] - prev_action[b, 1]
         r_act = -pp[P_W_ACT] * (da0 * da0 + da1 * da1) / 4.0
         ended = (not finite) or twist_off or last[b, LATERAL] >= 1.0
-        if set_point_task and ended:
+        if (set_point_task or rop_limits) and ended:
             # ending early must not pay: the penalty outweighs the rest of the episode
             r_twist = -pp[P_W_TWIST] * max(1.0, pp[P_EPISODE_STEPS] - steps[b] + 1.0)
         total = r_ss + r_rop + r_tq + r_act + r_track + r_wob + r_twist
+        if rop_limits:
+            total += r_lat + r_buck
         reward[b] = total if math.isfinite(total) else -10.0
         terminated[b] = ended
         if pp[P_TEL_PERIOD] > 0.0:
@@ -263,6 +319,11 @@ def _post_row(b, rec, first, count, is_reset, a_clip, prev_action, hist, hist_po
         if pp[P_TEL_PERIOD] > 0.0:
             o[9] = tel_value[b] / sn
             o[10] = (time_s - tel_sent[b]) / pp[P_TEL_PERIOD]
+    if rop_limits and pp[P_SURFACE] < 0.5:  # drill_env.envs.params.LATERAL_OBSERVATIONS
+        o[12] = bha_peak / pp[P_BHA_CLEARANCE]
+        o[13] = contact_peak / threshold
+        o[14] = whirl_ratio
+        o[15] = rop_step / pp[P_ROP_NOM]
     if set_point_task:
         o[o.shape[0] - 2] = target_speed[b] / sn
         o[o.shape[0] - 1] = target_wob[b] / wn
@@ -302,6 +363,15 @@ def _post_row(b, rec, first, count, is_reset, a_clip, prev_action, hist, hist_po
     inf_[I_TARGET_SPEED] = target_speed[b]
     inf_[I_TARGET_WOB] = target_wob[b]
     inf_[I_WINDOW_SURF_SPEED] = stats[b, ST_MEAN + 1]
+    inf_[I_R_LAT] = r_lat
+    inf_[I_R_BUCK] = r_buck
+    inf_[I_ROP_STEP] = rop_step
+    inf_[I_BHA_LATERAL] = bha_peak
+    inf_[I_CONTACT] = contact_peak
+    inf_[I_WHIRL_SPEED] = whirl_speed
+    inf_[I_WHIRL_RATIO] = whirl_ratio
+    inf_[I_SHOCKS] = shocks
+    inf_[I_WOB_LIMIT] = wob_limit[b]
     inf_[I_MSE] = mse
     inf_[I_TWIST_OFF] = 1.0 if twist_off else 0.0
     inf_[I_DIVERGED] = 1.0 if diverged else 0.0
@@ -341,28 +411,28 @@ def apply_actions(actions, a_clip, speed_set, wob_set, torque_cmd, target_speed,
 
 
 @njit(cache=True)
-def post_process(rows, rec, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats, last,
-                 start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed,
-                 target_wob, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward,
+def post_process(rows, rec, rec_rgd, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count,
+                 stats, last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos,
+                 target_speed, target_wob, wob_limit, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward,
                  terminated, info):
     """Post-process rows ``rows`` (int64) of the batch after an env step (is_reset False: the
     samples rec[first:first + count, row]) or a reset (is_reset True: the one sample
     rec[first, row]); everything per row is updated in place (see the module docstring)."""
     for r in range(rows.shape[0]):
-        _post_row(rows[r], rec, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats,
-                  last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos,
-                  target_speed, target_wob, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high,
+        _post_row(rows[r], rec, rec_rgd, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count,
+                  stats, last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos,
+                  target_speed, target_wob, wob_limit, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high,
                   reward, terminated, info)
 
 
 @njit(cache=True, parallel=True)
-def post_process_parallel(rows, rec, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats,
-                          last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos,
-                          target_speed, target_wob, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low,
+def post_process_parallel(rows, rec, rec_rgd, first, count, is_reset, a_clip, prev_action, hist, hist_pos,
+                          hist_count, stats, last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp,
+                          noise, noise_pos, target_speed, target_wob, wob_limit, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low,
                           obs_high, reward, terminated, info):
     """:func:`post_process` with the rows spread over Numba's threads (same results)."""
     for r in prange(rows.shape[0]):
-        _post_row(rows[r], rec, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats,
-                  last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos,
-                  target_speed, target_wob, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high,
+        _post_row(rows[r], rec, rec_rgd, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count,
+                  stats, last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos,
+                  target_speed, target_wob, wob_limit, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high,
                   reward, terminated, info)

@@ -351,6 +351,11 @@ class StickSlipEnv(ParamsView, gym.Env):
         warmup_jitter_s: float | None = None,
         wob_law: str | None = None,
         bit_law: str | None = None,
+        reward_lateral: float | None = None,
+        reward_buckling: float | None = None,
+        lateral_shock_threshold_n: float = 10e3,
+        buckling_wob_fraction: float = 1.0,
+        rop_reference_m_h: float | None = None,
         render_mode: str | None = None,
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -368,7 +373,9 @@ class StickSlipEnv(ParamsView, gym.Env):
             set_point_rpm_range=set_point_rpm_range, set_point_wob_range_n=set_point_wob_range_n,
             reward_tracking=reward_tracking, speed_tolerance_rpm=speed_tolerance_rpm, reward_wob=reward_wob,
             reward_twist_off=reward_twist_off, warmup_jitter_s=warmup_jitter_s,
-            wob_law=wob_law, bit_law=bit_law)
+            wob_law=wob_law, bit_law=bit_law, reward_lateral=reward_lateral, reward_buckling=reward_buckling,
+            lateral_shock_threshold_n=lateral_shock_threshold_n, buckling_wob_fraction=buckling_wob_fraction,
+            rop_reference_m_h=rop_reference_m_h)
         self.render_mode = render_mode
         self.action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         low, high = self.params.observation_bounds()

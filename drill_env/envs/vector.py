@@ -10,7 +10,7 @@ from gymnasium.vector.utils import batch_space
 
 from . import post
 from .batch import StickSlipBatch
-from .params import SCENARIO_KEYS, StickSlipParams
+from .params import StickSlipParams
 from .stick_slip import ParamsView, check_actions
 
 _AUTORESET_MODES = {m.value: m for m in AutoresetMode} | {"next-step": AutoresetMode.NEXT_STEP,
@@ -226,7 +226,7 @@ class StickSlipVectorEnv(ParamsView, VectorEnv):
                 infos[key] = column.copy()
                 mask = present
             infos["_" + key] = mask
-        infos["scenario"] = {key: self._batch.scenario[key].copy() for key in SCENARIO_KEYS}
+        infos["scenario"] = {key: self._batch.scenario[key].copy() for key in self.params.scenario_keys}
         infos["_scenario"] = present
         return infos
 
