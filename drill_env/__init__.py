@@ -89,6 +89,11 @@ def _register_envs() -> None:
     versions = {"v0": {"wob_law": "eq18-as-printed"}, "v1": {"wob_law": "mean-w0"}}
     ids = {f"{family}-{version}": dict(kwargs, **pinned)
            for version, pinned in versions.items() for family, kwargs in families.items()}
+    # v2: the ROP task on the physical bit-rock law (the RGD drag bit, emergent ROP) bounded by the
+    # model's own limits (task="rop-limits"): formation randomised for training
+    v2 = {"task": "rop-limits", "bit_law": "rgd", "wob_law": "mean-w0", "randomize": True}
+    ids["DrillEnv/StickSlip-v2"] = dict(v2)
+    ids["DrillEnv/StickSlipSurface-v2"] = dict(v2, observe="surface", sensor_noise=0.01)
     for env_id, kwargs in ids.items():
         if env_id not in registry:
             register(id=env_id, kwargs=kwargs, **common)
