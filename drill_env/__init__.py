@@ -91,7 +91,7 @@ def _register_envs() -> None:
            for version, pinned in versions.items() for family, kwargs in families.items()}
     # v2: the ROP task on the physical bit-rock law (the RGD drag bit, emergent ROP) bounded by the
     # model's own limits (task="rop-limits"): formation randomised for training
-    v2 = {"task": "rop-limits", "bit_law": "rgd", "wob_law": "mean-w0", "randomize": True}
+    v2 = {"task": "rop-limits", "bit_law": "rgd", "wob_law": "mean-w0", "randomize": True, "warmup_s": 20.0}
     ids["DrillEnv/StickSlip-v2"] = dict(v2)
     ids["DrillEnv/StickSlipSurface-v2"] = dict(v2, observe="surface", sensor_noise=0.01)
     for env_id, kwargs in ids.items():

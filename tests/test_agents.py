@@ -22,8 +22,11 @@ from agents.linear import (
 )
 
 DT = 0.02  # torque-mode controllers need a fast loop; one integrator step per action
-# the newest version of every registered family (v0 and v1 differ only in the WOB law)
-_OURS = sorted((i for i in gym.registry if i.startswith("DrillEnv/")), key=lambda i: int(i.rsplit("-v", 1)[1]))
+# the newest version of every registered family (v0 and v1 differ only in the WOB law); the
+# controllers here act on the paper's bit law: v2, the ROP task on the drag bit, is tested in
+# tests/test_rop_v2.py
+_OURS = sorted((i for i in gym.registry if i.startswith("DrillEnv/") and not i.endswith("-v2")),
+               key=lambda i: int(i.rsplit("-v", 1)[1]))
 IDS = sorted({i.rsplit("-v", 1)[0]: i for i in _OURS}.values())
 CLASSES = (FixedSpeed, StiffPI, SoftSpeed, ZTorque)
 

@@ -32,7 +32,7 @@ import scipy.linalg as sla
 
 from drill_env import kernels
 from drill_env.config import BoundaryConditions, WallConfig, khulief2007
-from drill_env.dynamics import SimulationOptions, StringDynamics
+from drill_env.dynamics import RECORD_SIGNALS, SimulationOptions, StringDynamics
 from drill_env.reduced import PARALLEL_MIN_ROWS, ReducedOrderSimulator, _drop_round_off, _quadratic_tensor
 
 RPM = 2.0 * math.pi / 60.0
@@ -104,9 +104,19 @@ def lone_string_rows(batch):
     return set(range(batch - rest, batch)) if rest <= kernels.LONE_MAX else set()
 
 
-def assert_close_per_channel(actual, expected, rel=REL):
-    """|actual - expected| <= rel * max|expected| over time, channel by channel (last axis)."""
+WHIRL_CROSS = RECORD_SIGNALS.index("whirl_cross_m2_s")
+WHIRL_R2 = RECORD_SIGNALS.index("whirl_r2_m2")
+
+
+def assert_close_per_channel(actual, expected, rel=REL, record=None):
+    """|actual - expected| <= rel * max|expected| over time, channel by channel (last axis).
+    A signal record (last axis RECORD_SIGNALS; ``record`` None: recognised by its width): the
+    whirl ingredient v w' - w v' is a difference of products that cancel when the BHA does not
+    whirl, so its scale is the orbit's r^2 times 100 rad/s (faster than any whirl here)."""
     scale = np.max(np.abs(expected), axis=0)
+    if record if record is not None else expected.shape[-1] == kernels.N_SIGNALS:
+        scale = scale.copy()
+        scale[..., WHIRL_CROSS] = max(scale[..., WHIRL_CROSS].max(), 100.0 * scale[..., WHIRL_R2].max())
     assert np.all(np.isfinite(actual)) and np.all(np.isfinite(expected))
     err = np.abs(actual - expected)
     assert np.all(err <= rel * scale + 1e-300), float(np.max(err / np.maximum(scale, 1e-300)))
@@ -173,7 +183,7 @@ def test_trajectory_is_independent_of_batch_and_tile_width(sim, references, batc
         # within a tight tolerance of the string run alone ...
         ref_rec, ref_rm, ref_fin = alone[r]
         assert_close_per_channel(rec_s[:, r], ref_rec)
-        assert_close_per_channel(rm_s[:, r], ref_rm)
+        assert_close_per_channel(rm_s[:, r], ref_rm, record=False)
         x, x_ref = fin_s[0][r], ref_fin[0]
         for part in (slice(0, m), slice(m, 2 * m)):  # displacements, velocities
             assert np.max(np.abs(x[part] - x_ref[part])) <= REL * np.max(np.abs(x_ref[part]))
@@ -334,7 +344,7 @@ def test_per_row_scalars_equal_one_call_per_parameter_set(sim, index, factors):
         alone = fresh(sim, 1)
         rec1, modal1 = sim.run(alone, n, SPEED0, WOB0, record_every=1, record_modal=True, scalars=sc[r])
         assert_close_per_channel(rec[:, r], rec1[:, 0])
-        assert_close_per_channel(modal[:, r], modal1[:, 0])
+        assert_close_per_channel(modal[:, r], modal1[:, 0], record=False)
         # bit for bit the dynamics of the string in the same lane of the same tiling
         same = fresh(sim, batch)
         rec2, modal2 = sim.run(same, n, SPEED0, WOB0, record_every=1, record_modal=True, scalars=sc[r])

@@ -209,21 +209,30 @@ def test_v2_passes_the_env_checkers():
 
 
 @pytest.mark.slow
-def test_v2_vector_rows_match_single_envs():
-    """The native vector env (3 sub-envs: the lone-string path) against single envs with the
-    same seeds and actions: equal at the first step; later the bouncing bit amplifies
-    round-off (docs/environments.md), so the episode-mean ROP and reward agree to 1e-6."""
-    n, kw = 3, dict(warmup_s=1.0, episode_s=2.0)
+@pytest.mark.parametrize("n, randomize", [(3, True), (5, False)])
+def test_v2_vector_rows_match_single_envs(n, randomize):
+    """The native vector env against single envs with the same seeds and actions.  Randomised
+    (the default), every sub-env drills its own formation, a string model of its own advanced
+    alone: bit for bit the single env (measured: 0.0 over 40 steps).  One formation for 5
+    sub-envs shares a wide tile, whose round-off the bouncing bit amplifies (measured: the
+    float32 observations equal, rewards 7e-13 apart after 40 steps): within 1e-6."""
+    kw = dict(warmup_s=1.0, episode_s=2.0, randomize=randomize)
     venv = gym.make_vec("DrillEnv/StickSlip-v2", num_envs=n, vectorization_mode="vector_entry_point", **kw)
     envs = [gym.make("DrillEnv/StickSlip-v2", **kw) for _ in range(n)]
     obs_v, _ = venv.reset(seed=7)
     obs_s = np.array([e.reset(seed=7 + i)[0] for i, e in enumerate(envs)])
     np.testing.assert_array_equal(obs_v, obs_s)
     rng = np.random.default_rng(1)
-    for step in range(5):
+    for step in range(15):
         a = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
         obs_v, r_v, _, _, info_v = venv.step(a)
         out = [e.step(a[i]) for i, e in enumerate(envs)]
-        np.testing.assert_allclose(obs_v, np.array([o[0] for o in out]), rtol=1e-6, atol=1e-6)
-        np.testing.assert_allclose(r_v, [o[1] for o in out], rtol=1e-6, atol=1e-6)
-        np.testing.assert_allclose(info_v["rop_m_s"], [o[4]["rop_m_s"] for o in out], rtol=1e-6, atol=1e-9)
+        obs_s, r_s, rop_s = np.array([o[0] for o in out]), np.array([o[1] for o in out]), [o[4]["rop_m_s"] for o in out]
+        if randomize:
+            np.testing.assert_array_equal(obs_v, obs_s)
+            np.testing.assert_array_equal(r_v, r_s)
+            np.testing.assert_array_equal(info_v["rop_m_s"], rop_s)
+        else:
+            np.testing.assert_allclose(obs_v, obs_s, rtol=1e-6, atol=1e-6)
+            np.testing.assert_allclose(r_v, r_s, rtol=1e-6, atol=1e-6)
+            np.testing.assert_allclose(info_v["rop_m_s"], rop_s, rtol=1e-6, atol=1e-9)

@@ -237,6 +237,58 @@ class StickSlipEnv(ParamsView, gym.Env):
     2500} m and damping on {0.25, ..., 1.5} % are drawn too.  The stick-slip warm-up lasts
     ``warmup_s`` plus ``warmup_jitter_s`` (10 s) times k / 31, k drawn from the seed.
 
+    ## The ROP task on the drag bit (``task="rop-limits"``: ``DrillEnv/StickSlip-v2``, ``StickSlipSurface-v2``)
+    The bit is the Richard-Germay-Detournay drag bit (``bit_law="rgd"``, required), so the ROP
+    emerges from the bit's own axial motion (it bounces: at the default damping steady
+    drilling is unstable everywhere in the action box, docs/stability.md).  Actions as the
+    ROP task: speed set point on ``rpm_range`` (40-200 rpm) and WOB set point on
+    ``wob_range_n`` (50-150 kN, about 0.6-1.7 times the string's buckling WOB).  Reward per step:
+
+    r = + w_rop * (U_b(t + dt) - U_b(t)) / dt / ROP_ref                 (ROP that drilled)
+        - w_stick_slip * mean |w_bit - mean_window(w_bit)| / max(mean_window(w_bit), 1 rad/s)
+        - w_lateral * mean max(0, F_wall - F_shock) / F_shock            (lateral shocks)
+        - w_buckling * max(0, WOB_set - f W_cr) / 10 kN                  (buckling-aware WOB limit)
+        - w_torque * max(0, max surface torque - torque_soft_limit_n_m) / 10 kN m
+        - w_action * |a_t - a_{t-1}|^2 / 4
+        - w_twist_off * (steps left in the episode + 1), once, at a twist-off or divergence
+
+    U_b the bit's axial position (m; the displacement over the step, not the bouncing
+    velocity: the ROP terms of an episode sum to the depth it drilled), dt = control_dt_s,
+    ROP_ref = ``rop_reference_m_h`` (10 m/h); F_wall the total wall contact force on the
+    string (N) at the step's samples, F_shock = ``lateral_shock_threshold_n`` (10 kN); W_cr
+    the critical (lowest lateral buckling) WOB of the episode's string from the FE model
+    (:func:`drill_env.buckling.critical_wob_n`, 86.0 kN for the default string), f =
+    ``buckling_wob_fraction`` (1); weights ``reward_rop`` 1, ``reward_stick_slip`` 1,
+    ``reward_lateral`` 1, ``reward_buckling`` 1, ``reward_torque`` 0.1, ``reward_action``
+    0.05, ``reward_twist_off`` 2.  Every term is in ``info`` (``reward_rop``,
+    ``reward_stick_slip``, ``reward_lateral``, ``reward_buckling``, ``reward_torque``,
+    ``reward_action``, ``reward_twist_off``; they sum to the reward), next to ``rop_m_s``
+    (the step's ROP above), ``depth_of_cut_m``, ``wob_limit_n`` (f W_cr) and the lateral keys
+    below.  ``observe="full"`` appends four observations (indices 12-15, bounds in
+    ``params.LATERAL_OBSERVATIONS``): the step's peak BHA lateral displacement over the
+    collar's radial clearance, the step's peak wall contact force over F_shock, the whirl
+    ratio, and the step's ROP over ROP_ref.  The formation is a scenario: the reset options
+    ``intrinsic_specific_energy_pa``, ``contact_strength_pa``, ``contact_friction_coefficient``,
+    ``cutting_force_ratio``, ``wearflat_length_m`` (the DragBitConfig fields, within
+    ``params.FORMATION_LIMITS``); with ``randomize=True`` (the v2 ids' default) each is
+    drawn uniformly from ``params.RGD_TRAINING_RANGES`` (eps 200-450 MPa, sigma 40-80 MPa, mu
+    0.4-0.8, zeta 0.6-1.0, l 1-3 mm), then the initial set points (80-140 rpm, 80-120 kN); the
+    string (1000 m of pipe, 0.5 % damping) stays the default.  The cutting stiffness k_c =
+    n a zeta eps is part of the model's K, so each formation is a string model of its own
+    (about 1 s to build; a bounded cache of 64).  The v2 ids warm up ``warmup_s`` = 20 s.
+
+    ## Lateral vibration (every id, ``info``)
+    ``bha_lateral_m`` the step's peak radial displacement of the BHA (the collar's nodes, from
+    the bit up to the pipe joint; m), ``wall_contact_force_n`` the step's peak total wall
+    contact force (N), ``whirl_speed_rad_s`` the r^2-weighted mean whirl speed of the BHA over
+    the step (sum(v w' - w v') / sum(r^2), positive forward), ``whirl_ratio`` that over the
+    step's mean bit speed (floored at 0.1 rad/s; +1 forward synchronous, negative backward),
+    ``lateral_shock_count`` the rising crossings of ``lateral_shock_threshold_n`` by the
+    contact force within the step (:func:`drill_env.metrics.lateral_shocks` on the total
+    force), ``rop_m_s`` the step's ROP (drag bit: the bit's displacement over the step; paper
+    law: the mean of the ROP law's samples) and ``wob_limit_n`` the buckling-aware WOB limit.
+    The observation spaces of the v0 and v1 ids are unchanged.
+
     ## Arguments
     | argument | default | meaning |
     |---|---|---|
@@ -266,7 +318,7 @@ class StickSlipEnv(ParamsView, gym.Env):
     | telemetry_period_s, telemetry_delay_s | None, None | downhole bit-speed channel: period in
       [sim_dt_s, 600] s, delay in [0, 600] s |
     | config | khulief2007() | the drill string (DrillStringConfig) |
-    | task | "rop" | "rop" (reward pays for ROP) or "set-point" (see above) |
+    | task | "rop" | "rop" (reward pays for ROP), "set-point" or "rop-limits" (the drag bit's ROP within the model's limits; see above) |
     | episode_s | 60.0 | episode duration (s), in (0, 1e5]; None: no limit |
     | speed_offset_rpm, wob_trim | 40, 0.15 | set-point task: action ranges around the set points
       (offset in (0, speed limit] rpm, trim in (0, 1)) |
@@ -277,6 +329,10 @@ class StickSlipEnv(ParamsView, gym.Env):
     | bit_law | None (the config's: "paper") | the bit-rock law, BitRockConfig.bit_law: "rgd" = the RGD drag bit (observation, reward and info use the emergent ROP, the bit's axial velocity; info adds ``depth_of_cut_m``); no id registers it |
     | wob_law | None (the config's: "mean-w0") | the bit's WOB law, BitRockConfig.wob_law:
       "mean-w0" (time-mean W0) or "eq18-as-printed" (mean W0 + k_f x0; the v0 ids) |
+    | reward_lateral, reward_buckling | 1, 1 (rop-limits) / 0 | weights of the lateral-shock and buckling terms |
+    | lateral_shock_threshold_n | 10e3 | contact force (N) above which the wall contact is a lateral shock, in (0, 1e9] |
+    | buckling_wob_fraction | 1.0 | the WOB limit is this fraction of the string's critical WOB, in (0, 10] |
+    | rop_reference_m_h | 10 | ROP (m/h) the rop-limits task's ROP term and observation are divided by, in (0, 1000] |
     | render_mode | None | "rgb_array" or "human" |
 
     Every argument is checked: a wrong type (a string or None for a bool switch, a bool
@@ -297,6 +353,9 @@ class StickSlipEnv(ParamsView, gym.Env):
     ``num_envs`` rows (same results sub-env by sub-env).
 
     ## Version History
+    * v2 (``StickSlip-v2``, ``StickSlipSurface-v2`` only; the issue's "StickSlip-v1", v1 being
+      taken by the WOB-law fix): the ROP task on the drag-bit law, ``task="rop-limits"``
+      (section above).  The v0 and v1 ids are unchanged.
     * v1: the bit's WOB law has the time-mean W0 that the geometric stiffness, buckling and
       hook load use (``wob_law="mean-w0"``: WOB = max(W0 - k_f x0 sin phi_bit, 0)), so the
       mean WOB at the bit is the set point; at the same set points the mean TOB is about
