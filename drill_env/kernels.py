@@ -271,14 +271,12 @@ def _tile_record(X, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, va
     for b in range(nb):
         if not math.isfinite(lat_v[b]):
             alive[b] = False
-    for node in range(n_nodes):  # largest lateral displacement (squared) over the nodes
-        _row_dot(ptr, idx, val, row0[M_PV] + node, X, 0, lat_v, w)
-        _row_dot(ptr, idx, val, row0[M_PW] + node, X, 0, lat_w, w)
-        for b in range(w):
-            lat2[b] = max(lat2[b], lat_v[b] * lat_v[b] + lat_w[b] * lat_w[b])
-    # lateral signals (LATERAL_SIGNALS): lat_x rows 0 largest BHA r^2, 1 wall contact force,
-    # 2 sum of v w' - w v' and 3 sum of r^2 over the BHA nodes; 4, 5 scratch (v', w').  The
-    # BHA: the nodes from the bit up to the first change of the wall clearance (outer diameter)
+    # lateral signals (LATERAL_SIGNALS) in lat_x: rows 0 the largest BHA radius, 1 the wall
+    # contact force, 2 the sum of v w' - w v' and 3 the sum of r^2 over the BHA nodes; 4, 5
+    # scratch (v', w').  The BHA: the nodes from the bit up to the first change of the wall
+    # clearance (the outer diameter).  Their r = hypot(v, w) is computed apart from the largest
+    # displacement's v^2 + w^2, whose arithmetic stays as it was (recording only: no dynamics);
+    # off the BHA, hypot only where |v| + |w| > c (a necessary condition of contact)
     bha0 = n_nodes - 1
     while bha0 > 0 and clearance[bha0 - 1] == clearance[n_nodes - 1]:
         bha0 -= 1
@@ -286,26 +284,31 @@ def _tile_record(X, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, va
     for j in range(4):
         for b in range(w):
             lat_x[j, b] = 0.0
-    for node in range(n_nodes):
+    for node in range(n_nodes):  # largest lateral displacement (squared) over the nodes
+        _row_dot(ptr, idx, val, row0[M_PV] + node, X, 0, lat_v, w)
+        _row_dot(ptr, idx, val, row0[M_PW] + node, X, 0, lat_w, w)
+        for b in range(w):
+            lat2[b] = max(lat2[b], lat_v[b] * lat_v[b] + lat_w[b] * lat_w[b])
         bha = node >= bha0
         if not (wall or bha):
             continue
-        _row_dot(ptr, idx, val, row0[M_PV] + node, X, 0, lat_v, w)
-        _row_dot(ptr, idx, val, row0[M_PW] + node, X, 0, lat_w, w)
         c = clearance[node]
-        if wall:
-            for b in range(w):
-                r = math.sqrt(lat_v[b] * lat_v[b] + lat_w[b] * lat_w[b])
-                if r > c:
-                    lat_x[1, b] += sct[S_WALL_K, b] * (r - c)
         if bha:
             _row_dot(ptr, idx, val, row0[M_PV] + node, X, m, lat_x[4], w)
             _row_dot(ptr, idx, val, row0[M_PW] + node, X, m, lat_x[5], w)
             for b in range(w):
-                r2 = lat_v[b] * lat_v[b] + lat_w[b] * lat_w[b]
-                lat_x[0, b] = max(lat_x[0, b], r2)
+                r = math.hypot(lat_v[b], lat_w[b])
+                lat_x[0, b] = max(lat_x[0, b], r)
                 lat_x[2, b] += lat_v[b] * lat_x[5, b] - lat_w[b] * lat_x[4, b]
-                lat_x[3, b] += r2
+                lat_x[3, b] += r * r
+                if wall and r > c:
+                    lat_x[1, b] += sct[S_WALL_K, b] * (r - c)
+        else:
+            for b in range(w):
+                if abs(lat_v[b]) + abs(lat_w[b]) > c:
+                    r = math.hypot(lat_v[b], lat_w[b])
+                    if r > c:
+                        lat_x[1, b] += sct[S_WALL_K, b] * (r - c)
     for b in range(nb):
         row = rows[t0 + b]
         out = rec[k_rec, row]
@@ -342,7 +345,7 @@ def _tile_record(X, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, va
         out[7] = wob
         out[8] = rop
         out[9] = math.sqrt(lateral)
-        out[10] = math.sqrt(lat_x[0, b])
+        out[10] = lat_x[0, b]
         out[11] = lat_x[1, b]
         out[12] = lat_x[2, b]
         out[13] = lat_x[3, b]
