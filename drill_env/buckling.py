@@ -47,7 +47,7 @@ def critical_wob_n(config: DrillStringConfig) -> float:
     docstring.  0.0 when the string is already buckled without WOB (K_0 not positive
     definite: a column longer than its self-weight buckling length); ``inf`` when no WOB
     buckles it (no compression ever reaches a bending DOF).  Cached per string (configs are
-    frozen dataclasses); about 10 ms for the paper's mesh."""
+    frozen dataclasses); about 50 ms of CPU for the paper's mesh."""
     if not isinstance(config, DrillStringConfig):
         raise ValueError(f"config must be a DrillStringConfig, got {type(config).__name__}")
     K0 = _lateral_stiffness(config, 0.0)

@@ -307,7 +307,9 @@ class StickSlipBatch:
             for key in p.scenario_keys:
                 self.scenario[key][r] = scenario[key]
             self._scenario_info[r] = {key: float(scenario[key]) for key in p.scenario_keys}
-            self.wob_limit[r] = p.buckling_wob_fraction * critical_wob_n(sim.dynamics.config)
+            # the string's buckling WOB (its lateral stiffness; the formation, axial only, does not enter)
+            self.wob_limit[r] = p.buckling_wob_fraction * critical_wob_n(
+                scenario_config(p.config, scenario["pipe_length_m"]))
             self.scalars[r] = sim.scalar_parameters()
             self.scalars[r, S_MU] = scenario["friction_coefficient"]
             if self.rgd:
