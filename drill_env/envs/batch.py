@@ -274,8 +274,8 @@ class StickSlipBatch:
         fn(rows, self.rec, self._post_rgd, first, count, is_reset, self.a_clip, self.prev_action, self.hist,
            self.hist_pos, self.hist_count, self.stats, self.last, self.start_signals, self.speed_set, self.wob_set,
            self.torque_cmd, self.hook0, self.steps, self.pp, self.noise, self.noise_pos, self.target_speed,
-           self.target_wob, self.wob_limit, self.tel_queue, self.tel_head, self.tel_len, self.tel_value, self.tel_sent, self.obs, self.obs_low,
-           self.obs_high, self.reward, self.terminated, self.info)
+           self.target_wob, self.wob_limit, self.tel_queue, self.tel_head, self.tel_len, self.tel_value,
+           self.tel_sent, self.obs, self.obs_low, self.obs_high, self.reward, self.terminated, self.info)
 
     def _refill_noise(self, rows, rngs) -> None:
         if self.params.sensor_noise <= 0:

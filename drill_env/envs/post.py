@@ -6,6 +6,13 @@ the statistics window (bit speed, surface speed, surface torque) and its statist
 reward terms, the termination, the telemetry channel, the observation (with the row's
 pre-drawn sensor noise) and the info values.  The single env calls it with a batch of one,
 the vector env with all its sub-envs; there is one implementation.
+
+The lateral signals of the record (drill_env.dynamics.LATERAL_SIGNALS) become per-step
+values: peaks of the BHA displacement and wall contact force, the whirl speed sum(v w' - w v')
+/ sum(r^2) and its ratio to the step's mean bit speed, the count of rising crossings of the
+shock threshold; with the drag bit the step's ROP is the bit's displacement over the step
+(the RGD record's bit position).  The rop-limits task (``DrillEnv/StickSlip-v2``) adds its
+lateral-shock and buckling reward terms.
 """
 
 from __future__ import annotations
@@ -104,8 +111,8 @@ def _extremes(x, n):
 @njit(cache=True)
 def _post_row(b, rec, rec_rgd, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats,
               last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed,
-              target_wob, wob_limit, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward,
-              terminated, info):
+              target_wob, wob_limit, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high,
+              reward, terminated, info):
     n_hist = hist.shape[2]
     # ------------------------------------------------ samples of this step
     finite = True
@@ -413,26 +420,26 @@ def apply_actions(actions, a_clip, speed_set, wob_set, torque_cmd, target_speed,
 @njit(cache=True)
 def post_process(rows, rec, rec_rgd, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count,
                  stats, last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos,
-                 target_speed, target_wob, wob_limit, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high, reward,
-                 terminated, info):
+                 target_speed, target_wob, wob_limit, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs,
+                 obs_low, obs_high, reward, terminated, info):
     """Post-process rows ``rows`` (int64) of the batch after an env step (is_reset False: the
     samples rec[first:first + count, row]) or a reset (is_reset True: the one sample
     rec[first, row]); everything per row is updated in place (see the module docstring)."""
     for r in range(rows.shape[0]):
         _post_row(rows[r], rec, rec_rgd, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count,
                   stats, last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos,
-                  target_speed, target_wob, wob_limit, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high,
-                  reward, terminated, info)
+                  target_speed, target_wob, wob_limit, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs,
+                  obs_low, obs_high, reward, terminated, info)
 
 
 @njit(cache=True, parallel=True)
 def post_process_parallel(rows, rec, rec_rgd, first, count, is_reset, a_clip, prev_action, hist, hist_pos,
                           hist_count, stats, last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp,
-                          noise, noise_pos, target_speed, target_wob, wob_limit, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low,
-                          obs_high, reward, terminated, info):
+                          noise, noise_pos, target_speed, target_wob, wob_limit, tel_queue, tel_head, tel_len,
+                          tel_value, tel_sent, obs, obs_low, obs_high, reward, terminated, info):
     """:func:`post_process` with the rows spread over Numba's threads (same results)."""
     for r in prange(rows.shape[0]):
         _post_row(rows[r], rec, rec_rgd, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count,
                   stats, last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos,
-                  target_speed, target_wob, wob_limit, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high,
-                  reward, terminated, info)
+                  target_speed, target_wob, wob_limit, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs,
+                  obs_low, obs_high, reward, terminated, info)

@@ -318,7 +318,8 @@ class StickSlipEnv(ParamsView, gym.Env):
     | telemetry_period_s, telemetry_delay_s | None, None | downhole bit-speed channel: period in
       [sim_dt_s, 600] s, delay in [0, 600] s |
     | config | khulief2007() | the drill string (DrillStringConfig) |
-    | task | "rop" | "rop" (reward pays for ROP), "set-point" or "rop-limits" (the drag bit's ROP within the model's limits; see above) |
+    | task | "rop" | "rop" (reward pays for ROP), "set-point" or "rop-limits" (the drag bit's ROP within
+      the model's limits; see above) |
     | episode_s | 60.0 | episode duration (s), in (0, 1e5]; None: no limit |
     | speed_offset_rpm, wob_trim | 40, 0.15 | set-point task: action ranges around the set points
       (offset in (0, speed limit] rpm, trim in (0, 1)) |
@@ -330,7 +331,7 @@ class StickSlipEnv(ParamsView, gym.Env):
     | wob_law | None (the config's: "mean-w0") | the bit's WOB law, BitRockConfig.wob_law:
       "mean-w0" (time-mean W0) or "eq18-as-printed" (mean W0 + k_f x0; the v0 ids) |
     | reward_lateral, reward_buckling | 1, 1 (rop-limits) / 0 | weights of the lateral-shock and buckling terms |
-    | lateral_shock_threshold_n | 10e3 | contact force (N) above which the wall contact is a lateral shock, in (0, 1e9] |
+    | lateral_shock_threshold_n | 10e3 | wall contact force (N) above which contact is a lateral shock, in (0, 1e9] |
     | buckling_wob_fraction | 1.0 | the WOB limit is this fraction of the string's critical WOB, in (0, 10] |
     | rop_reference_m_h | 10 | ROP (m/h) the rop-limits task's ROP term and observation are divided by, in (0, 1000] |
     | render_mode | None | "rgb_array" or "human" |
