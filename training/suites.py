@@ -303,13 +303,13 @@ RGD_HELDOUT = (
     _f("hard-rock", "a strong limestone / granite: eps and sigma doubled", intrinsic_specific_energy_pa=600e6,
        contact_strength_pa=120e6),
     _f("low-friction", "a slick wear-flat contact (lubricating shale, oil-based mud)",
-       contact_friction_coefficient=0.4),
-    _f("high-friction", "an abrasive, high-friction contact", contact_friction_coefficient=0.8),
-    _f("sharp-bit", "a new bit: short wear flats", wearflat_length_m=1.0e-3),
+       contact_friction_coefficient=0.3),
+    _f("high-friction", "an abrasive, high-friction contact", contact_friction_coefficient=0.9),
+    _f("sharp-bit", "a new bit: short wear flats", wearflat_length_m=0.5e-3),
     _f("worn-bit", "a worn bit: long wear flats", wearflat_length_m=4.0e-3),
-    _f("low-cutting-ratio", "cutters with little back rake: a low normal-to-tangential ratio", cutting_force_ratio=0.6),
+    _f("low-cutting-ratio", "cutters with little back rake: a low normal-to-tangential ratio", cutting_force_ratio=0.5),
     _f("hard-abrasive-worn", "the combination: hard rock, high friction, worn bit", intrinsic_specific_energy_pa=600e6,
-       contact_friction_coefficient=0.8, wearflat_length_m=4.0e-3),
+       contact_friction_coefficient=0.9, wearflat_length_m=4.0e-3),
 )
 """The held-out formations (``--suite rgd-heldout``): each has at least one parameter outside
 the training ranges (:func:`rgd_training_ranges`; a test checks it).  Plausibility (values from
