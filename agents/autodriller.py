@@ -206,6 +206,13 @@ class AutodrillerConfig:
         opt-in recorded in every result.
     position_key, contact_force_key : str
         The info keys of the bit's absolute axial position (m) and of the wall-contact force (N).
+    respect_wob_limit : bool
+        True (default): on an env with a buckling-aware WOB limit (the ``rop-limits`` task,
+        ``DrillEnv/StickSlip-v2``: ``buckling_wob_fraction`` x the string's critical WOB,
+        :func:`drill_env.buckling.critical_wob_n`) the tested WOBs above the limit are not
+        tried, and the limit itself is tested in their place (a driller knows the string's
+        buckling load); :attr:`MSEAutodriller.wob_limit_n` holds it (None on other envs).
+        False: the grid as given.
     """
 
     rpm_grid: tuple = (40.0, 80.0, 120.0, 160.0, 200.0)
@@ -225,6 +232,7 @@ class AutodrillerConfig:
     rop_source: str = "bit-position"
     position_key: str = "bit_position_m"
     contact_force_key: str = "wall_contact_force_n"
+    respect_wob_limit: bool = True
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass normalisation)
@@ -248,6 +256,8 @@ class AutodrillerConfig:
         if self.retest_every_s is not None:
             set_("retest_every_s", _real("retest_every_s", self.retest_every_s, 0.0, 1e5, " s (or None)",
                                          low_open=True))
+        if not isinstance(self.respect_wob_limit, (bool, np.bool_)):
+            raise ValueError(f"respect_wob_limit must be True or False, got {self.respect_wob_limit!r}")
         for name in ("position_key", "contact_force_key"):
             if not isinstance(getattr(self, name), str) or not getattr(self, name):
                 raise ValueError(f"{name} must be a non-empty string, got {getattr(self, name)!r}")
@@ -266,6 +276,32 @@ class AutodrillerConfig:
 
     def as_dict(self) -> dict:
         return asdict(self)
+
+
+def wob_limit_of(env) -> float | None:
+    """The env's buckling-aware WOB limit (N): ``buckling_wob_fraction`` x the critical WOB of
+    its string (:func:`drill_env.buckling.critical_wob_n`) for the ``rop-limits`` task, whose
+    reward penalises WOB set points above it; None for the other tasks (no such limit)."""
+    if getattr(env, "task", None) != "rop-limits":
+        return None
+    from drill_env.buckling import critical_wob_n
+
+    return float(env.buckling_wob_fraction) * float(critical_wob_n(env.base_config))
+
+
+def limited_wob_grid(grid, limit_n: float | None) -> tuple:
+    """``grid`` (N) without the WOBs above ``limit_n``, with the limit itself appended when any
+    was dropped (sorted); the grid unchanged when ``limit_n`` is None.  Raises ValueError when
+    the limit lies below the whole grid (no WOB could be tested)."""
+    if limit_n is None:
+        return tuple(grid)
+    kept = [w for w in grid if w <= limit_n]
+    if not kept:
+        raise ValueError(f"the env's WOB limit {limit_n:g} N lies below every WOB of wob_grid_n {tuple(grid)}; "
+                         "give a grid that reaches below it or respect_wob_limit=False")
+    if len(kept) < len(grid):
+        kept.append(float(limit_n))
+    return tuple(sorted(set(kept)))
 
 
 # ------------------------------------------------------------------------------------ choice
@@ -418,6 +454,8 @@ class MSEAutodriller(Controller):
             raise ValueError(f"config.wob_grid_n must lie in the env's wob_range_n [{lo:g}, {hi:g}] N, "
                              f"got {config.wob_grid_n}")
         self.config = config
+        self.wob_limit_n = wob_limit_of(self.env) if config.respect_wob_limit else None
+        self.wob_grid_n = limited_wob_grid(config.wob_grid_n, self.wob_limit_n)
         dt = self.control_dt_s
         self.settle_steps = max(1, int(math.ceil(config.settle_s / dt - 1e-9)))
         self.measure_steps = max(1, int(math.ceil(config.measure_s / dt - 1e-9)))
@@ -431,6 +469,17 @@ class MSEAutodriller(Controller):
         self.bit_area_m2 = bit_area_m2(self.bit_diameter_m)
         self.history: list[dict] = []
         self._start_episode()
+
+    @property
+    def n_points(self) -> int:
+        """Set points of one test of this agent (its WOB grid limited by :attr:`wob_limit_n`)."""
+        n_wob = len(self.wob_grid_n)
+        return len(self.config.rpm_grid) * n_wob if self.config.search == "grid" else len(self.config.rpm_grid) + n_wob - 1
+
+    @property
+    def test_steps(self) -> int:
+        """Env steps of one test (every point's settle plus measure steps)."""
+        return self.n_points * (self.settle_steps + self.measure_steps)
 
     # ------------------------------------------------------------ schedule
     def _start_episode(self) -> None:
@@ -454,9 +503,9 @@ class MSEAutodriller(Controller):
     def _first_stage(self) -> list:
         c = self.config
         if c.search == "grid":
-            return [(r, w) for r in c.rpm_grid for w in c.wob_grid_n]
+            return [(r, w) for r in c.rpm_grid for w in self.wob_grid_n]
         mid = c.rpm_grid[(len(c.rpm_grid) - 1) // 2]
-        return [(mid, w) for w in c.wob_grid_n]
+        return [(mid, w) for w in self.wob_grid_n]
 
     def _next_stage(self) -> list:
         """The coordinate search's second stage: the other speeds at the best WOB of the first."""

@@ -448,3 +448,32 @@ def test_measured_mse_is_the_friction_line_in_steady_drilling():
     assert p["ssi"] < 0.05 and p["status"] == "ok"
     assert p["mse_pa"] == pytest.approx(expected, rel=0.01)
     assert p["rop_m_s"] == pytest.approx(d * p["mean_bit_rpm"] / 60, rel=0.01)
+
+
+def test_wob_grid_is_limited_to_the_envs_buckling_aware_limit():
+    """On the rop-limits task the tested WOBs stop at the env's WOB limit (the limit itself
+    replaces the dropped ones); other tasks have no limit; a limit below the grid is refused."""
+    from agents.autodriller import limited_wob_grid
+
+    assert limited_wob_grid((50e3, 75e3, 100e3, 150e3), 86e3) == (50e3, 75e3, 86e3)
+    assert limited_wob_grid((50e3, 75e3), 86e3) == (50e3, 75e3)
+    assert limited_wob_grid((50e3, 150e3), None) == (50e3, 150e3)
+    with pytest.raises(ValueError, match="WOB limit"):
+        limited_wob_grid((100e3, 150e3), 86e3)
+
+
+def test_autodriller_reads_the_wob_limit_of_the_rop_limits_env():
+    """wob_limit_of: buckling_wob_fraction x the critical WOB of the env's string for the
+    rop-limits task (checked against drill_env.buckling directly), None for the others."""
+    from types import SimpleNamespace
+
+    from agents.autodriller import wob_limit_of
+    from drill_env.buckling import critical_wob_n
+    from drill_env.config import khulief2007
+
+    cfg = khulief2007()
+    env = SimpleNamespace(task="rop-limits", buckling_wob_fraction=0.9, base_config=cfg)
+    limit = wob_limit_of(env)
+    assert limit == pytest.approx(0.9 * critical_wob_n(cfg), rel=1e-12)
+    assert 60e3 < limit < 90e3  # 0.9 x about 86 kN on the default mesh
+    assert wob_limit_of(SimpleNamespace(task="rop", base_config=cfg)) is None

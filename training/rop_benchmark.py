@@ -304,7 +304,7 @@ def run_one(name: str, formation: Formation, seed: int, env_id: str, env_kwargs:
         dt = float(env_kwargs.get("control_dt_s", control_dt_s or 0.1))
         steps = (max(1, math.ceil(autodriller.settle_s / dt - 1e-9))
                  + max(1, math.ceil(autodriller.measure_s / dt - 1e-9)))
-        test_s = autodriller.n_points * steps * dt
+        test_s = autodriller.n_points * steps * dt  # an upper bound: the env's WOB limit may drop points
     t0 = test_s + settle_s
     t1 = t0 + hold_s
     if name.startswith("model:"):
@@ -317,6 +317,10 @@ def run_one(name: str, formation: Formation, seed: int, env_id: str, env_kwargs:
     run = f"run (baseline={name}, formation={formation.name}, seed={seed})"
     try:
         agent = make_agent(name, env, autodriller, model_path)
+        if isinstance(agent, MSEAutodriller):  # the agent's own test (its WOB grid below the env's limit)
+            test_s = agent.test_steps * float(env.unwrapped.control_dt_s)
+            t0 = test_s + settle_s
+            t1 = t0 + hold_s
         t_wall = time.perf_counter()
         traces = run_episode(env, agent, t1, seed, options, formation, env_id)
         wall = time.perf_counter() - t_wall
