@@ -477,3 +477,26 @@ def test_autodriller_reads_the_wob_limit_of_the_rop_limits_env():
     assert limit == pytest.approx(0.9 * critical_wob_n(cfg), rel=1e-12)
     assert 60e3 < limit < 90e3  # 0.9 x about 86 kN on the default mesh
     assert wob_limit_of(SimpleNamespace(task="rop", base_config=cfg)) is None
+
+
+def test_limit_corner_baseline_is_max_rpm_at_the_wob_limit_and_refused_without_one():
+    """rop_benchmark's limit-corner: (max rpm, the buckling-aware WOB limit) on a rop-limits env;
+    an env without a limit has no such baseline (an error, not the plain corner)."""
+    from types import SimpleNamespace
+
+    from agents.autodriller import wob_limit_of
+    from drill_env.config import khulief2007
+    from training.rop_benchmark import action_box, make_agent
+
+    cfg = khulief2007()
+    u = SimpleNamespace(task="rop-limits", buckling_wob_fraction=1.0, base_config=cfg, rpm_range=(40.0, 200.0),
+                        wob_range_n=(50e3, 150e3))
+    u.unwrapped = u
+    box = action_box(u)
+    assert box["limit-corner"] == (200.0, pytest.approx(wob_limit_of(u)))
+    assert box["corner"] == (200.0, 150e3)
+    plain = SimpleNamespace(task="rop", base_config=cfg, rpm_range=(40.0, 200.0), wob_range_n=(50e3, 150e3), spec=None)
+    plain.unwrapped = plain
+    assert "limit-corner" not in action_box(plain)
+    with pytest.raises(ValueError, match="limit-corner"):
+        make_agent("limit-corner", plain, None)

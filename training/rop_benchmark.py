@@ -70,7 +70,7 @@ import numpy as np
 
 import drill_env  # noqa: F401  (registers the ids)
 from agents import FixedSpeed
-from agents.autodriller import AutodrillerConfig, MSEAutodriller, window_mse_pa
+from agents.autodriller import AutodrillerConfig, MSEAutodriller, window_mse_pa, wob_limit_of
 from drill_env.config import khulief2007
 from drill_env.metrics import LATERAL_SHOCK_THRESHOLD_N, lateral_shocks, stick_slip_severity
 
@@ -81,7 +81,7 @@ DEFAULT_ENV = "DrillEnv/StickSlip-v1"
 DEFAULT_ENV_KWARGS = {"bit_law": "rgd", "warmup_s": 30.0, "warmup_jitter_s": 10.0}
 CONTROL_DT_S = 0.02
 BASELINES = ("centre", "corner", "mse-autodriller")
-OPTIONAL_BASELINES = ("rop-autodriller",)
+OPTIONAL_BASELINES = ("rop-autodriller", "limit-corner")
 """``rop-autodriller``: the same step test and limits with ``objective="max-rop"``."""
 ROUTES = ("reset-options", "config")
 POSITION_KEY = "bit_position_m"
@@ -277,11 +277,18 @@ def action_box(env) -> dict:
     """The env's set-point box: {"centre": (rpm, N), "corner": (rpm, N)}."""
     u = env.unwrapped
     (r0, r1), (w0, w1) = u.rpm_range, u.wob_range_n
-    return {"centre": (0.5 * (r0 + r1), 0.5 * (w0 + w1)), "corner": (float(r1), float(w1))}
+    box = {"centre": (0.5 * (r0 + r1), 0.5 * (w0 + w1)), "corner": (float(r1), float(w1))}
+    limit = wob_limit_of(u)
+    if limit is not None:  # the rop-limits task: the fastest speed at the buckling-aware WOB limit
+        box["limit-corner"] = (float(r1), float(min(max(limit, w0), w1)))
+    return box
 
 
 def make_agent(name: str, env, autodriller: AutodrillerConfig, model_path: str | None = None):
-    if name in ("centre", "corner"):
+    if name == "limit-corner" and "limit-corner" not in action_box(env):
+        raise ValueError(f"baseline limit-corner needs an env with a buckling-aware WOB limit (task 'rop-limits', "
+                         f"DrillEnv/StickSlip-v2); {env.unwrapped.spec.id if env.unwrapped.spec else env} has none")
+    if name in ("centre", "corner", "limit-corner"):
         rpm, wob = action_box(env)[name]
         return FixedSpeed(env, rpm=rpm, wob_n=wob)
     if name == "mse-autodriller":
@@ -330,7 +337,7 @@ def run_one(name: str, formation: Formation, seed: int, env_id: str, env_kwargs:
            "formation_verified": traces["formation_verified"], **formation.values()}
     row.update(score_run(traces, t0, t1, run))
     row["wall_s"] = wall
-    if name in ("centre", "corner"):
+    if name in ("centre", "corner", "limit-corner"):
         row["set_rpm"], row["set_wob_n"] = action_box(env)[name]
     elif isinstance(agent, MSEAutodriller):  # mse- and rop-autodriller
         c = agent.choice
@@ -507,7 +514,9 @@ def benchmark(formations, baselines=BASELINES, models=(), env_id: str = DEFAULT_
     agg = aggregate(rows)
     auto = ("mse-autodriller", "rop-autodriller")
     comparisons = [c for a in auto for ref in ("centre", "corner") if (c := compare(rows, a, ref))]
-    comparisons += [c for m in models for a in auto if (c := compare(rows, f"model:{m}", a))]
+    comparisons += [c for a in auto if (c := compare(rows, a, "limit-corner"))]
+    comparisons += [c for m in models for a in auto + ("limit-corner", "centre")
+                    if (c := compare(rows, f"model:{m}", a))]
     ranges, source = rgd_training_ranges()
     config = {"env_id": env_id, "env_kwargs": {k: (str(v) if k == "config" else v) for k, v in env_kwargs.items()},
               "route": route, "suite": suite, "n_formations": len(formations), "seeds": list(seeds),
