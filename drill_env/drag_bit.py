@@ -250,6 +250,49 @@ def history_initialise(psi, surface, meta, bit_angle_rad, bit_position_m, depth_
     meta[1] = L
 
 
+@njit(cache=True, inline="always")
+def _hermite(angle_rad, p0, p1, s0, s1, p_before, s_before, has_before, p_after, s_after, has_after):
+    """Cubic Hermite value at ``angle_rad`` on the interval [p0, p1] (surfaces s0, s1) with
+    Catmull-Rom slopes: (s1 - s_before) / (p1 - p_before) at p0 when the sample before p0
+    exists, (s_after - s0) / (p_after - p0) at p1 when the one after p1 does, else the chord's.
+    The one arithmetic of every history lookup (a string's ring and a kernel tile's)."""
+    h = p1 - p0
+    chord = (s1 - s0) / h
+    m0 = chord
+    if has_before:
+        m0 = (s1 - s_before) / (p1 - p_before)
+    m1 = chord
+    if has_after:
+        m1 = (s_after - s0) / (p_after - p0)
+    x = (angle_rad - p0) / h
+    x2 = x * x
+    x3 = x2 * x
+    return ((2.0 * x3 - 3.0 * x2 + 1.0) * s0 + (x3 - 2.0 * x2 + x) * h * m0
+            + (3.0 * x2 - 2.0 * x3) * s1 + (x3 - x2) * h * m1)
+
+
+@njit(cache=True, inline="always")
+def _ring_value(psi, surface, L, start, count, lo, hi, angle_rad):
+    """The surface at ``angle_rad`` in (psi[start + lo], psi[start + hi]] of a ring (logical
+    indices lo < hi of a bracket; psi, surface 1-D views or rows)."""
+    i0 = start + lo
+    if i0 >= L:
+        i0 -= L
+    i1 = start + hi
+    if i1 >= L:
+        i1 -= L
+    jb = i0 - 1
+    if jb < 0:
+        jb += L
+    ja = i1 + 1
+    if ja >= L:
+        ja -= L
+    has_before = lo > 0
+    has_after = hi < count - 1
+    return _hermite(angle_rad, psi[i0], psi[i1], surface[i0], surface[i1], psi[jb], surface[jb], has_before,
+                    psi[ja], surface[ja], has_after)
+
+
 @njit(cache=True)
 def history_interpolate(psi, surface, meta, angle_rad):
     """Surface s (m) at history angle ``angle_rad``: cubic Hermite interpolation with Catmull-Rom
@@ -275,41 +318,18 @@ def history_interpolate(psi, surface, meta, angle_rad):
             lo = mid
         else:
             hi = mid
-    i0 = start + lo
-    if i0 >= L:
-        i0 -= L
-    i1 = start + hi
-    if i1 >= L:
-        i1 -= L
-    p0 = psi[i0]
-    p1 = psi[i1]
-    s0 = surface[i0]
-    s1 = surface[i1]
-    h = p1 - p0
-    chord = (s1 - s0) / h
-    m0 = chord
-    if lo > 0:
-        j = i0 - 1
-        if j < 0:
-            j += L
-        m0 = (s1 - surface[j]) / (p1 - psi[j])
-    m1 = chord
-    if hi < count - 1:
-        j = i1 + 1
-        if j >= L:
-            j -= L
-        m1 = (surface[j] - s0) / (psi[j] - p0)
-    x = (angle_rad - p0) / h
-    x2 = x * x
-    x3 = x2 * x
-    return ((2.0 * x3 - 3.0 * x2 + 1.0) * s0 + (x3 - 2.0 * x2 + x) * h * m0
-            + (3.0 * x2 - 2.0 * x3) * s1 + (x3 - x2) * h * m1)
+    return _ring_value(psi, surface, L, start, count, lo, hi, angle_rad)
 
 
 @njit(cache=True)
 def history_lookup_angle(psi, meta, bit_angle_rad, blade_interval_rad, cell_rad):
     """History angle psi (rad) of the latest cut under the blade at bit angle phi (module docstring)."""
-    phi_max = psi[meta[0]]
+    return _lookup_angle(psi[meta[0]], bit_angle_rad, blade_interval_rad, cell_rad)
+
+
+@njit(cache=True, inline="always")
+def _lookup_angle(phi_max, bit_angle_rad, blade_interval_rad, cell_rad):
+    """:func:`history_lookup_angle` given Phi = ``phi_max`` (rad)."""
     if bit_angle_rad > phi_max - cell_rad:
         return bit_angle_rad - blade_interval_rad
     return phi_max - ((phi_max - bit_angle_rad) % blade_interval_rad)
@@ -347,6 +367,111 @@ def history_commit(psi, surface, meta, bit_angle_rad, bit_position_m, blade_inte
     if meta[1] < L:
         meta[1] += 1
     return True
+
+
+# ------------------------------------------------------------- tiles of rings
+# The kernel's form of the lookups and commits (drill_env.kernels, the RGD entry points): the
+# rings of w strings, rows ``rows[b]`` of (B, L) arrays, in loops over the strings (the
+# bisection runs a fixed number of rounds, each round one pass over the strings), with the
+# arithmetic of the one-string functions above (_hermite, _lookup_angle): the same values
+# for a string whatever the tile it runs in.  Compiled without fast-math: strict IEEE order.
+@njit(cache=True)
+def history_tile_surface(psi, surface, meta, rows, w, angle_rad, lo, hi, out):
+    """out[b] = :func:`history_interpolate` of ring rows[b] at angle_rad[b], b < w; lo, hi (>= w,)
+    int64 scratch.  psi, surface (B, L) float64, meta (B, 2) int64."""
+    L = psi.shape[1]
+    rounds = 0
+    while (1 << rounds) < L:
+        rounds += 1
+    for b in range(w):
+        lo[b] = 0
+        hi[b] = meta[rows[b], 1] - 1
+    for _ in range(rounds):  # bisection: psi[lo] <= angle < psi[hi] (logical indices)
+        for b in range(w):
+            r = rows[b]
+            if hi[b] - lo[b] > 1:
+                mid = (lo[b] + hi[b]) >> 1
+                j = meta[r, 0] - meta[r, 1] + 1 + mid
+                if j < 0:
+                    j += L
+                elif j >= L:
+                    j -= L
+                if psi[r, j] <= angle_rad[b]:
+                    lo[b] = mid
+                else:
+                    hi[b] = mid
+    for b in range(w):
+        r = rows[b]
+        head = meta[r, 0]
+        count = meta[r, 1]
+        start = head - count + 1
+        if start < 0:
+            start += L
+        a = angle_rad[b]
+        if a <= psi[r, start]:
+            out[b] = surface[r, start]
+            continue
+        if a >= psi[r, head]:
+            out[b] = surface[r, head]
+            continue
+        i0 = start + lo[b]
+        if i0 >= L:
+            i0 -= L
+        i1 = start + hi[b]
+        if i1 >= L:
+            i1 -= L
+        jb = i0 - 1
+        if jb < 0:
+            jb += L
+        ja = i1 + 1
+        if ja >= L:
+            ja -= L
+        out[b] = _hermite(a, psi[r, i0], psi[r, i1], surface[r, i0], surface[r, i1], psi[r, jb], surface[r, jb],
+                          lo[b] > 0, psi[r, ja], surface[r, ja], hi[b] < count - 1)
+
+
+@njit(cache=True)
+def history_tile_depth(psi, surface, meta, rows, w, bit_angle_rad, bit_position_m, blades, blade_interval_rad,
+                       cell_rad, angle, lo, hi, out):
+    """out[b] = :func:`history_depth` of ring rows[b] at bit angle / position [b] (rad, m), b < w;
+    blades, blade_interval_rad, cell_rad (>= w,) per string; angle (>= w,) float64 scratch."""
+    for b in range(w):
+        angle[b] = _lookup_angle(psi[rows[b], meta[rows[b], 0]], bit_angle_rad[b], blade_interval_rad[b], cell_rad[b])
+    history_tile_surface(psi, surface, meta, rows, w, angle, lo, hi, out)
+    for b in range(w):
+        out[b] = blades[b] * (bit_position_m[b] - out[b])
+
+
+@njit(cache=True)
+def history_tile_push(psi, surface, meta, rows, w, bit_angle_rad, bit_position_m, cell_rad, s_old):
+    """The push of :func:`history_commit` for the rings rows[b], b < w (distinct rows), given the
+    new-rock surface s_old[b] (m) at bit angle - beta: when phi >= Phi + c, push (phi,
+    max(U_b, s_old))."""
+    L = psi.shape[1]
+    for b in range(w):
+        r = rows[b]
+        head = meta[r, 0]
+        if not bit_angle_rad[b] >= psi[r, head] + cell_rad[b]:
+            continue
+        head += 1
+        if head == L:
+            head = 0
+        psi[r, head] = bit_angle_rad[b]
+        surface[r, head] = bit_position_m[b] if bit_position_m[b] > s_old[b] else s_old[b]
+        meta[r, 0] = head
+        if meta[r, 1] < L:
+            meta[r, 1] += 1
+
+
+@njit(cache=True)
+def history_tile_commit(psi, surface, meta, rows, w, bit_angle_rad, bit_position_m, blade_interval_rad, cell_rad,
+                        angle, lo, hi, s_old):
+    """:func:`history_commit` of the rings rows[b], b < w (distinct rows), at the completed
+    step's bit angle / position [b] (rad, m); angle, s_old (>= w,) float64 scratch."""
+    for b in range(w):
+        angle[b] = bit_angle_rad[b] - blade_interval_rad[b]
+    history_tile_surface(psi, surface, meta, rows, w, angle, lo, hi, s_old)
+    history_tile_push(psi, surface, meta, rows, w, bit_angle_rad, bit_position_m, cell_rad, s_old)
 
 
 def history_samples(psi, surface, meta):

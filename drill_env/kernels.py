@@ -31,7 +31,8 @@ import numpy as np
 from numba import literally, njit, prange
 
 from .bit_rock import eq18_law, rop_law, shifted_wob_law, tob_law
-from .drag_bit import feed_integral_rate_law, feed_rate_law, history_commit, history_depth, rgd_tob_law, rgd_wob_law
+from .drag_bit import (feed_integral_rate_law, feed_rate_law, history_depth, history_tile_depth, history_tile_push,
+                       history_tile_surface, rgd_tob_law, rgd_wob_law)
 from .drive import drawworks_step_law, integrator_rate_law, motor_torque_law
 from .wall import wall_node
 
@@ -139,6 +140,14 @@ def _contract(pairs, ents, ew, t, A, a0, C, c0, F, outer, w):
                 acc += w_row[q] * outer[q]
             F[i, 0] -= acc
         return
+    _contract_entries(pairs, ents, ew, t, A, a0, C, c0, F, outer, w)
+
+
+@njit(cache=True, fastmath=FASTMATH, inline="always")
+def _contract_entries(pairs, ents, ew, t, A, a0, C, c0, F, outer, w):
+    """:func:`_contract` entry by entry, pair-major (its wide-tile form; ``outer`` (>= w)): the
+    order of the operations on a string does not depend on w."""
+    pr0 = pairs[t, 0]
     e = ents[t, 0]
     e1 = ents[t + 1, 0]
     for p in range(pr0, pairs[t + 1, 0]):
@@ -428,38 +437,151 @@ def _run_tile(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, t
 # Separate entry points (etd2_rgd_run, etd2_rgd_run_one, etd2_rgd_run_parallel): the paper
 # law's kernels above are not touched, so their results and compile time stay as they were,
 # and the rgd specialisations compile only when an rgd model runs.  The per-tile force
-# evaluation is _tile_forces with F_BIT_ROCK = 0 (drive, wall, coupling, geometric stiffness)
-# plus _rgd_forces (the drag-bit WOB/TOB from the bottom-hole history, drill_env.drag_bit).
+# evaluation is _rgd_forces: the loads of _tile_forces without the paper's bit law (drive,
+# geometric stiffness, wall, coupling) plus the drag-bit WOB/TOB from the bottom-hole history
+# (drill_env.drag_bit), all in loops over the strings of the tile.
 # State per row beyond the paper's: feed (B, 2) = [Z (m), v (m/s)] (top feed and the
 # autodriller's integral), and the bottom-hole ring hist_psi, hist_s (B, L), hist_meta (B, 2).
 # Z and v advance by Heun's rule (Z at the predictor stage: Z + h dZ/dt(x_n); the step:
 # the mean of both stages' rates); the ring is only read inside a step and committed once per
-# completed integrator step (drag_bit.history_commit), never at the predictor stage.
-@njit(cache=True, fastmath=FASTMATH)
-def _rgd_forces(X, w, stage, nb, fr, wa, sct, rs, zs, rows, t0, hist_psi, hist_s, hist_meta, ptr, idx, val, rd, m,
-                f, s1, s2, zdot, vdot, vf):
-    """Add the drag bit's generalised forces at state X (m2, w) to f (m, w), the feed Z being
-    zs (w,); write the feed's rates dZ/dt, dv/dt into zdot, vdot.  The axial force is
-    -(WOB_rgd - W) + k_c u_b (it cancels the bit spring of K; drill_env.dynamics)."""
+# completed integrator step (drag_bit.history_tile_commit), never at the predictor stage.
+# Tile-width independence.  A string's results do not depend on the tile it runs in (a tile
+# of 64 in a vector env, of one in a single env), bit for bit: a drilling bit that bounces
+# amplifies a round-off difference to 1e-4 within a few steps.  So the rgd path is compiled
+# without fast-math (LLVM may then not reassociate a sum differently for a lone string and
+# for a tile; the paper path's fast-math lone-string forms, e.g. _contract's dense dot
+# product, are not used) and every loop applies the same operations, in the same order, to
+# each string.
+RGD_HISTORY, RGD_CHORD = 1, 2  # values of fl[F_RGD]: the history ring; RGD_CHORD a cost baseline
+# (benchmarks/rgd_history_cost.py): the surface extrapolated along the ring's newest chord,
+# no search and no interpolation (not a model: the delay is lost)
+N_RGD_TILE = 6  # float scratch rows of _rgd_forces (tb): bit angle, position, depth, angle, hook, u_b
+
+
+@njit(cache=True)
+def _chord_surface(psi, surface, meta, rows, w, angle, out):
+    """The RGD_CHORD baseline's surface: the ring's newest chord extended to angle[b] (m)."""
+    L = psi.shape[1]
     for b in range(w):
-        r = rows[t0 + min(b, nb - 1)]
+        r = rows[b]
+        head = meta[r, 0]
+        prev = head - 1 if head > 0 else L - 1
+        slope = (surface[r, head] - surface[r, prev]) / (psi[r, head] - psi[r, prev])
+        out[b] = surface[r, head] + (angle[b] - psi[r, head]) * slope
+
+
+@njit(cache=True)
+def _rgd_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, rs, zs, vf, rr, hist_psi, hist_s, hist_meta,
+                lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, fl,
+                f, rhs, outer, s1, s2, s3, motor, top, zdot, vdot, tb, iw):
+    """Modal force n(X) of an rgd tile of width w into f (m, w), the feed being Z = zs, v = vf (w,):
+    :func:`_tile_forces`' loads without its bit law, plus the drag bit's generalised forces, the
+    axial one -(WOB_rgd - W) + k_c u_b (it cancels the bit spring of K; drill_env.dynamics); the
+    feed's rates dZ/dt, dv/dt into zdot, vdot, motor torque and top speed into motor, top.
+    ``stage`` 0: at the step's start, 1: at its end.  rr (w,) the row of each string's ring;
+    tb (N_RGD_TILE, w), iw (2, w) int64 scratch.  Strict IEEE (section comment)."""
+    literally(w)
+    m = lam.shape[0]
+    rd = row0[M_READ]
+    phi = tb[0]
+    pos = tb[1]
+    depth = tb[2]
+    ang = tb[3]
+    hook = tb[4]
+    ub = tb[5]
+    for i in range(m):
+        c = const_force[i] if fl[F_CONST_FORCE] else 0.0
+        for b in range(w):
+            f[i, b] = c
+    _row_dot(ptr, idx, val, rd + R_BIT_PHI, X, 0, s1, w)   # bit twist
+    _row_dot(ptr, idx, val, rd + R_BIT_PHI, X, m, s2, w)   # bit twist rate
+    _row_dot(ptr, idx, val, rd + R_TOP_PHI, X, m, s3, w)   # top twist rate
+    _row_dot(ptr, idx, val, rd + R_BIT_U, X, 0, ub, w)     # bit axial deviation
+    _row_dot(ptr, idx, val, rd + R_HOOK, X, 0, hook, w)    # hook-load deviation
+    for b in range(w):
+        phi[b] = fr[b] + stage * sct[S_OMEGA, b] * sct[S_DT, b] + s1[b]
+        pos[b] = zs[b] + ub[b]
+    if fl[F_RGD] == RGD_CHORD:
+        for b in range(w):
+            ang[b] = phi[b] - rs[G_BETA, b]
+        _chord_surface(hist_psi, hist_s, hist_meta, rr, w, ang, depth)
+        for b in range(w):
+            depth[b] = rs[G_BLADES, b] * (pos[b] - depth[b])
+    else:
+        history_tile_depth(hist_psi, hist_s, hist_meta, rr, w, phi, pos, rs[G_BLADES], rs[G_BETA], rs[G_CELL], ang,
+                           iw[0], iw[1], depth)
+    for b in range(w):
         omega = sct[S_OMEGA, b]
-        phi = fr[b] + stage * omega * sct[S_DT, b] + _row_dot_one(ptr, idx, val, rd + R_BIT_PHI, X, 0, b)
-        u_b = _row_dot_one(ptr, idx, val, rd + R_BIT_U, X, 0, b)
-        speed = omega + _row_dot_one(ptr, idx, val, rd + R_BIT_PHI, X, m, b)
-        hook = _row_dot_one(ptr, idx, val, rd + R_HOOK, X, 0, b)
-        depth = history_depth(hist_psi[r], hist_s[r], hist_meta[r], phi, zs[b] + u_b, rs[G_BLADES, b],
-                              rs[G_BETA, b], rs[G_CELL, b])
         a = rs[G_A, b]
-        wob = rgd_wob_law(depth, a, rs[G_ZETA, b], rs[G_EPS, b], rs[G_SIGMA, b], rs[G_LF, b], rs[G_DF, b])
-        tob = rgd_tob_law(depth, speed, a, rs[G_EPS, b], rs[G_MU, b], rs[G_GAMMA, b], rs[G_SIGMA, b], rs[G_LF, b],
-                          rs[G_DF, b], rs[G_OMS, b])
+        wob = rgd_wob_law(depth[b], a, rs[G_ZETA, b], rs[G_EPS, b], rs[G_SIGMA, b], rs[G_LF, b], rs[G_DF, b])
+        tob = rgd_tob_law(depth[b], omega + s2[b], a, rs[G_EPS, b], rs[G_MU, b], rs[G_GAMMA, b], rs[G_SIGMA, b],
+                          rs[G_LF, b], rs[G_DF, b], rs[G_OMS, b])
         s1[b] = -tob
-        s2[b] = -(wob - wa[b] - rs[G_KC, b] * u_b)
-        zdot[b] = feed_rate_law(vf[b], hook, rs[G_KAD, b])
-        vdot[b] = feed_integral_rate_law(hook, rs[G_KAD, b], rs[G_TAUAD, b])
+        s2[b] = -(wob - wa[b] - rs[G_KC, b] * ub[b])
+        zdot[b] = feed_rate_law(vf[b], hook[b], rs[G_KAD, b])
+        vdot[b] = feed_integral_rate_law(hook[b], rs[G_KAD, b], rs[G_TAUAD, b])
+        top_speed = omega + s3[b]
+        mt = 0.0
+        if fl[F_TOP_DRIVE]:
+            mt = motor_torque_law(top_speed, ig[b], sp[b], tq[b], torque_mode,
+                                  sct[S_KP, b], sct[S_KI, b], sct[S_TMAX, b], sct[S_WMAX, b])
+        motor[b] = mt
+        top[b] = top_speed
     _row_scatter(ptr, idx, val, rd + R_BIT_PHI, s1, f, w)
     _row_scatter(ptr, idx, val, rd + R_BIT_U, s2, f, w)
+    if fl[F_TOP_DRIVE]:
+        _row_scatter(ptr, idx, val, rd + R_TOP_PHI, motor, f, w)
+    if fl[F_LATERAL]:
+        any_dwob = False
+        for b in range(w):
+            s3[b] = wa[b] - sct[S_W0_STATIC, b]
+            if s3[b] != 0.0:
+                any_dwob = True
+        if any_dwob:  # geometric stiffness of the WOB change: f -= dWOB K_w q
+            for i in range(m):
+                for b in range(w):
+                    rhs[i, b] = 0.0
+            _csc_add(ptr, idx, val, row0[M_KW], m, X, 0, rhs, 0, 1.0, w)
+            for i in range(m):
+                for b in range(w):
+                    if s3[b] != 0.0:  # a string without a WOB change is left alone (as in a tile of one)
+                        f[i, b] -= s3[b] * rhs[i, b]
+    if fl[F_WALL] and fl[F_LATERAL]:
+        for node in range(clearance.shape[0]):
+            rv = row0[M_PV] + node
+            rw = row0[M_PW] + node
+            if ptr[rv] == ptr[rv + 1] and ptr[rw] == ptr[rw + 1]:
+                continue
+            _row_dot(ptr, idx, val, rv, X, 0, s1, w)
+            _row_dot(ptr, idx, val, rw, X, 0, s2, w)
+            c2 = clearance[node] * clearance[node]
+            for b in range(w):
+                v = s1[b]
+                u = s2[b]
+                if v * v + u * u <= c2:
+                    continue
+                rp = row0[M_PPHI] + node
+                vd = _row_dot_one(ptr, idx, val, rv, X, m, b)
+                wd = _row_dot_one(ptr, idx, val, rw, X, m, b)
+                phid = _row_dot_one(ptr, idx, val, rp, X, m, b)
+                fv, fw, tqw = wall_node(v, u, vd, wd, sct[S_OMEGA, b] + phid, clearance[node], radius[node],
+                                        sct[S_WALL_K, b], sct[S_WALL_MU, b], sct[S_WALL_VREG, b])
+                for e in range(ptr[rv], ptr[rv + 1]):
+                    f[idx[e], b] += fv * val[e]
+                for e in range(ptr[rw], ptr[rw + 1]):
+                    f[idx[e], b] += fw * val[e]
+                for e in range(ptr[rp], ptr[rp + 1]):
+                    f[idx[e], b] += tqw * val[e]
+    if fl[F_COUPLING]:
+        _contract_entries(pairs, ents, ew, T_N, X, 0, X, 0, f, outer, w)
+        _contract_entries(pairs, ents, ew, T_H, X, m, X, m, f, outer, w)
+        # the linear acceleration estimate the coupling mass acts on: f - Lambda q - D q'
+        for i in range(m):
+            li = lam[i]
+            for b in range(w):
+                rhs[i, b] = f[i, b] - li * X[i, b]
+        _csc_add(ptr, idx, val, row0[M_DAMP], m, X, m, rhs, 0, -1.0, w)
+        _contract_entries(pairs, ents, ew, T_T, rhs, 0, X, 0, f, outer, w)
 
 
 @njit(cache=True, fastmath=FASTMATH)
@@ -514,10 +636,7 @@ def _run_tile_rgd(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cm
     U0 = np.empty((m, w))
     U1 = np.empty((m, w))
     rhs = np.empty((m, w))
-    n_pairs_max = 1
-    for t in range(3):
-        n_pairs_max = max(n_pairs_max, pairs[t + 1, 0] - pairs[t, 0])
-    outer = np.empty(n_pairs_max if w == 1 else w)
+    outer = np.empty(w)  # _contract_entries' scratch
     s1 = np.empty(w)
     s2 = np.empty(w)
     s3 = np.empty(w)
@@ -543,10 +662,14 @@ def _run_tile_rgd(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cm
     vd0 = np.empty(w)
     zd1 = np.empty(w)
     vd1 = np.empty(w)
+    tb = np.empty((N_RGD_TILE, w))
+    iw = np.empty((2, w), dtype=np.int64)
+    rr = np.empty(w, dtype=np.int64)  # the row (ring) of each string; a padded copy reads the last one's
     alive = np.ones(w, dtype=np.bool_)
     dead_at = np.zeros(w, dtype=np.int64)
     for b in range(w):
         r = rows[t0 + min(b, nb - 1)]
+        rr[b] = r
         for i in range(m2):
             Xt[i, b] = X[r, i]
         for k in range(N_SCALARS):
@@ -578,10 +701,9 @@ def _run_tile_rgd(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cm
                     dead_at[b] = k_rec
         if step == n_total:
             break
-        _tile_forces(Xt, w, 0.0, fr, ig, wa, sp, tq, torque_mode, sct, lam, ptr, idx, val, row0,
-                     pairs, ents, ew, clearance, radius, const_force, fl, U0, rhs, outer, s1, s2, s3, motor, top)
-        _rgd_forces(Xt, w, 0.0, nb, fr, wa, sct, rs, zf, rows, t0, hist_psi, hist_s, hist_meta, ptr, idx, val, rd, m,
-                    U0, s1, s2, zd0, vd0, vf)
+        _rgd_forces(Xt, w, 0.0, fr, ig, wa, sp, tq, torque_mode, sct, rs, zf, vf, rr, hist_psi, hist_s, hist_meta,
+                    lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, fl,
+                    U0, rhs, outer, s1, s2, s3, motor, top, zd0, vd0, tb, iw)
         for j in range(m2):
             for b in range(w):
                 A[j, b] = 0.0
@@ -592,10 +714,9 @@ def _run_tile_rgd(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cm
             s4[b] = integrator_rate_law(top[b], sp[b], motor[b], sct[S_TMAX, b]) * dt if fl[F_TOP_DRIVE] else 0.0
             z1[b] = zf[b] + dt * zd0[b]
             s5[b] = vf[b] + dt * vd0[b]
-        _tile_forces(A, w, 1.0, fr, ig, wa, sp, tq, torque_mode, sct, lam, ptr, idx, val, row0,
-                     pairs, ents, ew, clearance, radius, const_force, fl, U1, rhs, outer, s1, s2, s3, motor, top)
-        _rgd_forces(A, w, 1.0, nb, fr, wa, sct, rs, z1, rows, t0, hist_psi, hist_s, hist_meta, ptr, idx, val, rd, m,
-                    U1, s1, s2, zd1, vd1, s5)
+        _rgd_forces(A, w, 1.0, fr, ig, wa, sp, tq, torque_mode, sct, rs, z1, s5, rr, hist_psi, hist_s, hist_meta,
+                    lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, fl,
+                    U1, rhs, outer, s1, s2, s3, motor, top, zd1, vd1, tb, iw)
         for i in range(m):
             for b in range(w):
                 U1[i, b] -= U0[i, b]
@@ -611,11 +732,18 @@ def _run_tile_rgd(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cm
             fr[b] += sct[S_OMEGA, b] * dt
             zf[b] += 0.5 * dt * (zd0[b] + zd1[b])
             vf[b] += 0.5 * dt * (vd0[b] + vd1[b])
-        for b in range(nb):  # commit the completed step (a padded copy reads the same ring)
-            r = rows[t0 + b]
-            phi = fr[b] + _row_dot_one(ptr, idx, val, rd + R_BIT_PHI, Xt, 0, b)
-            pos = zf[b] + _row_dot_one(ptr, idx, val, rd + R_BIT_U, Xt, 0, b)
-            history_commit(hist_psi[r], hist_s[r], hist_meta[r], phi, pos, rs[G_BETA, b], rs[G_CELL, b])
+        # commit the completed step, the nb real strings (a padded copy reads the last one's ring)
+        _row_dot(ptr, idx, val, rd + R_BIT_PHI, Xt, 0, s1, w)
+        _row_dot(ptr, idx, val, rd + R_BIT_U, Xt, 0, s2, w)
+        for b in range(w):
+            tb[0, b] = fr[b] + s1[b]
+            tb[1, b] = zf[b] + s2[b]
+            tb[3, b] = tb[0, b] - rs[G_BETA, b]
+        if fl[F_RGD] == RGD_CHORD:
+            _chord_surface(hist_psi, hist_s, hist_meta, rr, nb, tb[3], tb[2])
+        else:
+            history_tile_surface(hist_psi, hist_s, hist_meta, rr, nb, tb[3], iw[0], iw[1], tb[2])
+        history_tile_push(hist_psi, hist_s, hist_meta, rr, nb, tb[0], tb[1], rs[G_CELL], tb[2])
     written = 0
     for b in range(nb):
         r = rows[t0 + b]

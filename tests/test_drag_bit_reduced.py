@@ -209,10 +209,9 @@ def test_env_keyword_bit_law_rgd():
 
 @pytest.mark.slow  # compiles the vector env's rgd kernels: about 2 min cold
 def test_env_bit_law_rgd_vector_equals_single():
-    # a vector env of three (tiles of one) equals three single envs: the reset and the
-    # first step to 1e-9 (NOT bit for bit, unlike the paper law: a round-off difference of the
-    # order of 1e-11 appears in the first step and the bouncing bit amplifies it to 1e-4 within
-    # a few steps; open, see the report of issue 13)
+    # a vector env of three (tiles of one) equals three single envs, observations bit for bit
+    # (the rgd kernel path does not depend on the tile; tests/test_rgd_kernel.py has the 64-wide
+    # tile and a longer rollout in bit bounce)
     from drill_env.envs import StickSlipEnv, StickSlipVectorEnv
 
     kw = dict(bit_law="rgd", warmup_s=2.0, n_modes=2)
@@ -229,8 +228,7 @@ def test_env_bit_law_rgd_vector_equals_single():
         for a in actions[:, i]:
             obs, _, _, _, info = env.step(a)
             traj.append(obs)
-        np.testing.assert_allclose(np.array(traj)[:2], np.array(v_traj)[:2, i], rtol=0, atol=1e-9)
-        np.testing.assert_allclose(np.array(traj), np.array(v_traj)[:, i], rtol=0, atol=2e-3)
+        np.testing.assert_array_equal(np.array(traj), np.array(v_traj)[:, i])
 
 
 @pytest.mark.slow  # the full order: 1 to 5 min
