@@ -376,27 +376,28 @@ def history_commit(psi, surface, meta, bit_angle_rad, bit_position_m, blade_inte
 # arithmetic of the one-string functions above (_hermite, _lookup_angle): the same values
 # for a string whatever the tile it runs in.  Compiled without fast-math: strict IEEE order.
 @njit(cache=True)
-def history_tile_surface(psi, surface, meta, rows, w, angle_rad, lo, hi, out):
-    """out[b] = :func:`history_interpolate` of ring rows[b] at angle_rad[b], b < w; lo, hi (>= w,)
+def history_tile_surface(psi, surface, meta, rows, w, angle_rad, iw, out):
+    """out[b] = :func:`history_interpolate` of ring rows[b] at angle_rad[b], b < w; iw (3, >= w)
     int64 scratch.  psi, surface (B, L) float64, meta (B, 2) int64."""
     L = psi.shape[1]
+    lo = iw[0]
+    hi = iw[1]
+    first = iw[2]
     rounds = 0
     while (1 << rounds) < L:
         rounds += 1
     for b in range(w):
         lo[b] = 0
         hi[b] = meta[rows[b], 1] - 1
+        first[b] = meta[rows[b], 0] - meta[rows[b], 1] + 1  # the oldest sample's index, unwrapped
     for _ in range(rounds):  # bisection: psi[lo] <= angle < psi[hi] (logical indices)
         for b in range(w):
-            r = rows[b]
             if hi[b] - lo[b] > 1:
                 mid = (lo[b] + hi[b]) >> 1
-                j = meta[r, 0] - meta[r, 1] + 1 + mid
+                j = first[b] + mid  # in (-L, L)
                 if j < 0:
                     j += L
-                elif j >= L:
-                    j -= L
-                if psi[r, j] <= angle_rad[b]:
+                if psi[rows[b], j] <= angle_rad[b]:
                     lo[b] = mid
                 else:
                     hi[b] = mid
@@ -432,12 +433,13 @@ def history_tile_surface(psi, surface, meta, rows, w, angle_rad, lo, hi, out):
 
 @njit(cache=True)
 def history_tile_depth(psi, surface, meta, rows, w, bit_angle_rad, bit_position_m, blades, blade_interval_rad,
-                       cell_rad, angle, lo, hi, out):
+                       cell_rad, angle, iw, out):
     """out[b] = :func:`history_depth` of ring rows[b] at bit angle / position [b] (rad, m), b < w;
-    blades, blade_interval_rad, cell_rad (>= w,) per string; angle (>= w,) float64 scratch."""
+    blades, blade_interval_rad, cell_rad (>= w,) per string; angle (>= w,) float64 and iw (3, >= w)
+    int64 scratch."""
     for b in range(w):
         angle[b] = _lookup_angle(psi[rows[b], meta[rows[b], 0]], bit_angle_rad[b], blade_interval_rad[b], cell_rad[b])
-    history_tile_surface(psi, surface, meta, rows, w, angle, lo, hi, out)
+    history_tile_surface(psi, surface, meta, rows, w, angle, iw, out)
     for b in range(w):
         out[b] = blades[b] * (bit_position_m[b] - out[b])
 
@@ -465,12 +467,13 @@ def history_tile_push(psi, surface, meta, rows, w, bit_angle_rad, bit_position_m
 
 @njit(cache=True)
 def history_tile_commit(psi, surface, meta, rows, w, bit_angle_rad, bit_position_m, blade_interval_rad, cell_rad,
-                        angle, lo, hi, s_old):
+                        angle, iw, s_old):
     """:func:`history_commit` of the rings rows[b], b < w (distinct rows), at the completed
-    step's bit angle / position [b] (rad, m); angle, s_old (>= w,) float64 scratch."""
+    step's bit angle / position [b] (rad, m); angle, s_old (>= w,) float64, iw (3, >= w) int64
+    scratch."""
     for b in range(w):
         angle[b] = bit_angle_rad[b] - blade_interval_rad[b]
-    history_tile_surface(psi, surface, meta, rows, w, angle, lo, hi, s_old)
+    history_tile_surface(psi, surface, meta, rows, w, angle, iw, s_old)
     history_tile_push(psi, surface, meta, rows, w, bit_angle_rad, bit_position_m, cell_rad, s_old)
 
 

@@ -452,22 +452,10 @@ def _run_tile(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, t
 # for a tile; the paper path's fast-math lone-string forms, e.g. _contract's dense dot
 # product, are not used) and every loop applies the same operations, in the same order, to
 # each string.
-RGD_HISTORY, RGD_CHORD = 1, 2  # values of fl[F_RGD]: the history ring; RGD_CHORD a cost baseline
-# (benchmarks/rgd_history_cost.py): the surface extrapolated along the ring's newest chord,
-# no search and no interpolation (not a model: the delay is lost)
-N_RGD_TILE = 6  # float scratch rows of _rgd_forces (tb): bit angle, position, depth, angle, hook, u_b
-
-
-@njit(cache=True)
-def _chord_surface(psi, surface, meta, rows, w, angle, out):
-    """The RGD_CHORD baseline's surface: the ring's newest chord extended to angle[b] (m)."""
-    L = psi.shape[1]
-    for b in range(w):
-        r = rows[b]
-        head = meta[r, 0]
-        prev = head - 1 if head > 0 else L - 1
-        slope = (surface[r, head] - surface[r, prev]) / (psi[r, head] - psi[r, prev])
-        out[b] = surface[r, head] + (angle[b] - psi[r, head]) * slope
+RGD_HISTORY, RGD_TWICE = 1, 2  # values of fl[F_RGD]: the history ring; RGD_TWICE a cost probe
+# (benchmarks/rgd_history_cost.py): every history lookup done twice (same results, same
+# trajectory), so that the difference to RGD_HISTORY is the lookups' cost
+N_RGD_TILE = 7  # float scratch rows of _rgd_forces (tb): bit angle, position, depth, angle, hook, u_b, spare
 
 
 @njit(cache=True)
@@ -479,7 +467,7 @@ def _rgd_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, rs, zs, vf, r
     axial one -(WOB_rgd - W) + k_c u_b (it cancels the bit spring of K; drill_env.dynamics); the
     feed's rates dZ/dt, dv/dt into zdot, vdot, motor torque and top speed into motor, top.
     ``stage`` 0: at the step's start, 1: at its end.  rr (w,) the row of each string's ring;
-    tb (N_RGD_TILE, w), iw (2, w) int64 scratch.  Strict IEEE (section comment)."""
+    tb (N_RGD_TILE, w), iw (3, w) int64 scratch.  Strict IEEE (section comment)."""
     literally(w)
     m = lam.shape[0]
     rd = row0[M_READ]
@@ -501,15 +489,11 @@ def _rgd_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, rs, zs, vf, r
     for b in range(w):
         phi[b] = fr[b] + stage * sct[S_OMEGA, b] * sct[S_DT, b] + s1[b]
         pos[b] = zs[b] + ub[b]
-    if fl[F_RGD] == RGD_CHORD:
-        for b in range(w):
-            ang[b] = phi[b] - rs[G_BETA, b]
-        _chord_surface(hist_psi, hist_s, hist_meta, rr, w, ang, depth)
-        for b in range(w):
-            depth[b] = rs[G_BLADES, b] * (pos[b] - depth[b])
-    else:
+    if fl[F_RGD] == RGD_TWICE:
         history_tile_depth(hist_psi, hist_s, hist_meta, rr, w, phi, pos, rs[G_BLADES], rs[G_BETA], rs[G_CELL], ang,
-                           iw[0], iw[1], depth)
+                           iw, tb[6])
+    history_tile_depth(hist_psi, hist_s, hist_meta, rr, w, phi, pos, rs[G_BLADES], rs[G_BETA], rs[G_CELL], ang,
+                       iw, depth)
     for b in range(w):
         omega = sct[S_OMEGA, b]
         a = rs[G_A, b]
@@ -663,7 +647,7 @@ def _run_tile_rgd(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cm
     zd1 = np.empty(w)
     vd1 = np.empty(w)
     tb = np.empty((N_RGD_TILE, w))
-    iw = np.empty((2, w), dtype=np.int64)
+    iw = np.empty((3, w), dtype=np.int64)
     rr = np.empty(w, dtype=np.int64)  # the row (ring) of each string; a padded copy reads the last one's
     alive = np.ones(w, dtype=np.bool_)
     dead_at = np.zeros(w, dtype=np.int64)
@@ -739,10 +723,9 @@ def _run_tile_rgd(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cm
             tb[0, b] = fr[b] + s1[b]
             tb[1, b] = zf[b] + s2[b]
             tb[3, b] = tb[0, b] - rs[G_BETA, b]
-        if fl[F_RGD] == RGD_CHORD:
-            _chord_surface(hist_psi, hist_s, hist_meta, rr, nb, tb[3], tb[2])
-        else:
-            history_tile_surface(hist_psi, hist_s, hist_meta, rr, nb, tb[3], iw[0], iw[1], tb[2])
+        if fl[F_RGD] == RGD_TWICE:
+            history_tile_surface(hist_psi, hist_s, hist_meta, rr, nb, tb[3], iw, tb[6])
+        history_tile_surface(hist_psi, hist_s, hist_meta, rr, nb, tb[3], iw, tb[2])
         history_tile_push(hist_psi, hist_s, hist_meta, rr, nb, tb[0], tb[1], rs[G_CELL], tb[2])
     written = 0
     for b in range(nb):

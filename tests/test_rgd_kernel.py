@@ -55,20 +55,20 @@ def test_tile_lookups_equal_the_one_string_functions():
     angle[:4] = psi[rows[:4], (meta[rows[:4], 0] - 3) % psi.shape[1]]  # exactly on samples
     angle[4] = head[4] + 10.0  # beyond the newest: clamped
     angle[5] = -100.0  # before the oldest: clamped
-    lo, hi = np.empty(w, dtype=np.int64), np.empty(w, dtype=np.int64)
+    iw = np.empty((3, w), dtype=np.int64)
     out = np.full(w, np.nan)
-    drag_bit.history_tile_surface(psi, surface, meta, rows, w, angle, lo, hi, out)
+    drag_bit.history_tile_surface(psi, surface, meta, rows, w, angle, iw, out)
     expected = np.array([drag_bit.history_interpolate(psi[r], surface[r], meta[r], a) for r, a in zip(rows, angle)])
     assert np.array_equal(out, expected)
     one = np.full(1, np.nan)
     for b in range(0, w, 7):  # a tile of one
-        drag_bit.history_tile_surface(psi, surface, meta, rows[b:b + 1], 1, angle[b:b + 1], lo, hi, one)
+        drag_bit.history_tile_surface(psi, surface, meta, rows[b:b + 1], 1, angle[b:b + 1], iw, one)
         assert one[0] == expected[b]
     # depth of cut, both branches of the lookup angle (new rock, and behind the latest cut)
     phi = head + rng.uniform(-1.5 * BETA, 0.5 * CELL, w)
     pos = surface[rows, meta[rows, 0]] + rng.normal(0.0, 1e-3, w)
     blades, beta, cell = np.full(w, 4.0), np.full(w, BETA), np.full(w, CELL)
-    drag_bit.history_tile_depth(psi, surface, meta, rows, w, phi, pos, blades, beta, cell, np.empty(w), lo, hi, out)
+    drag_bit.history_tile_depth(psi, surface, meta, rows, w, phi, pos, blades, beta, cell, np.empty(w), iw, out)
     expected = [drag_bit.history_depth(psi[r], surface[r], meta[r], p, u, 4.0, BETA, CELL)
                 for r, p, u in zip(rows, phi, pos)]
     assert np.array_equal(out, expected)
@@ -85,14 +85,14 @@ def test_tile_commits_equal_the_one_string_commits():
     w = rows.size
     phi = psi[rows, meta[rows, 0]].copy()
     pos = surface[rows, meta[rows, 0]].copy()
-    lo, hi, angle, s_old = (np.empty(w, dtype=np.int64), np.empty(w, dtype=np.int64), np.empty(w), np.empty(w))
+    iw, angle, s_old = np.empty((3, w), dtype=np.int64), np.empty(w), np.empty(w)
     pushed = 0
     for _ in range(300):
         phi += CELL * rng.uniform(-0.5, 2.5, w)
         pos += rng.normal(1e-4, 4e-4, w)
         before = meta[:, 0].copy()
         drag_bit.history_tile_commit(psi, surface, meta, rows, w, phi, pos, np.full(w, BETA), np.full(w, CELL),
-                                     angle, lo, hi, s_old)
+                                     angle, iw, s_old)
         pushed += int(np.sum(meta[:, 0] != before))
         for b, r in enumerate(rows):
             drag_bit.history_commit(ref[0][r], ref[1][r], ref[2][r], phi[b], pos[b], BETA, CELL)
@@ -157,8 +157,8 @@ def test_batch_equals_lone_strings_over_a_multi_step_call(lateral):
 @pytest.mark.parametrize("num_envs", [3, 5])
 def test_rgd_vector_env_rows_equal_single_envs(num_envs):
     # rows of the vector env (3: tiles of one; 5: a padded 64-wide tile) == single envs with the
-    # same seeds and actions over 30 steps, bit for bit: observations, rewards, terminations
-    # and every info value (the strings stick-slip and the bits bounce)
+    # same seeds and actions over 30 steps: observations, terminations and the depth of cut bit
+    # for bit, rewards to round-off (the strings stick-slip and the bits bounce)
     from drill_env.envs import StickSlipEnv, StickSlipVectorEnv
 
     kw = dict(bit_law="rgd", warmup_s=2.0, n_modes=2)
@@ -180,6 +180,9 @@ def test_rgd_vector_env_rows_equal_single_envs(num_envs):
         for k, a in enumerate(actions[:, i]):
             obs, rew, te, tr, info = env.step(a)
             assert np.array_equal(obs, v[k + 1][0][i]), (i, k)
-            assert rew == v[k + 1][1][i] and te == v[k + 1][2][i] and tr == v[k + 1][3][i], (i, k)
+            assert te == v[k + 1][2][i] and tr == v[k + 1][3][i], (i, k)
             assert info["depth_of_cut_m"] == depth[k][i], (i, k)
+            # the reward comes from the records of the paper kernel's _tile_record (fast-math): to
+            # round-off, the paper path's own standard (tests/test_vector_env.py)
+            assert rew == pytest.approx(v[k + 1][1][i], rel=1e-12, abs=1e-12), (i, k)
     assert np.min(depth) <= 0.0 < np.max(depth)  # bit bounce within the rollout
