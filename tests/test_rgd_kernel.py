@@ -153,12 +153,19 @@ def test_batch_equals_lone_strings_over_a_multi_step_call(lateral):
     assert np.ptp(st.modal[:, 0]) > 1e-3 * np.abs(st.modal[:, 0]).max()
 
 
+def _env_state(batch) -> dict:
+    """Copies of an env batch's physics state (modal state, drive, feed, bottom-hole rings)."""
+    return {name: np.array(getattr(batch, name)) for name in ("modal", "frame", "integrator", "applied_wob", "feed",
+                                                               "h_psi", "h_surface", "h_meta")}
+
+
 @pytest.mark.slow  # the rgd vector env: compiles the 64-wide rgd tile and the env's post-processing
 @pytest.mark.parametrize("num_envs", [3, 5])
 def test_rgd_vector_env_rows_equal_single_envs(num_envs):
     # rows of the vector env (3: tiles of one; 5: a padded 64-wide tile) == single envs with the
-    # same seeds and actions over 40 steps: observations and terminations bit for bit, rewards
-    # to round-off (the strings stick-slip and the bits bounce)
+    # same seeds and actions over 40 steps: the float64 physics state (modal, drive, feed, rings),
+    # observations and terminations bit for bit, rewards to round-off (the strings stick-slip and
+    # the bits bounce; the observations alone, float32, do not see a 1e-14 state difference yet)
     from drill_env.envs import StickSlipEnv, StickSlipVectorEnv
 
     kw = dict(bit_law="rgd", warmup_s=2.0)  # the default basis: its bit bounces within 40 steps
@@ -167,9 +174,11 @@ def test_rgd_vector_env_rows_equal_single_envs(num_envs):
     vec = StickSlipVectorEnv(num_envs=num_envs, **kw)
     v_obs, _ = vec.reset(seed=7)
     v = [(v_obs, None, None, None)]
+    states = [_env_state(vec._batch)]
     for a in actions:
         obs, rew, te, tr, _ = vec.step(a)
         v.append((obs, rew, te, tr))
+        states.append(_env_state(vec._batch))
     depth = []  # of the single envs (the vector env's info has no depth of cut)
     assert not np.any([x[2] for x in v[1:]])  # no episode ended: the rows stayed comparable
     for i in sorted({0, num_envs - 1}):
@@ -179,6 +188,8 @@ def test_rgd_vector_env_rows_equal_single_envs(num_envs):
         for k, a in enumerate(actions[:, i]):
             obs, rew, te, tr, info = env.step(a)
             assert np.array_equal(obs, v[k + 1][0][i]), (i, k)
+            for name, x in _env_state(env._batch).items():  # the float64 physics state, bit for bit
+                assert np.array_equal(x[0], states[k + 1][name][i]), (i, k, name)
             assert te == v[k + 1][2][i] and tr == v[k + 1][3][i], (i, k)
             depth.append(info["depth_of_cut_m"])
             # the reward comes from the records of the paper kernel's _tile_record (fast-math): to
