@@ -116,10 +116,11 @@ class KernelCase:
 
 @njit(cache=False)
 def _history_sweeps(psi, surface, meta, rsc, phi, pos, n_sweeps):
-    """n_sweeps times what one integrator step asks of the history, tile by tile of WIDE
-    strings: the depth of cut at both stages and the commit's interpolation (no push)."""
+    """n_sweeps times what one integrator step asks of the history, tile by tile as the kernel
+    runs them (WIDE strings; up to LONE_MAX strings one by one): the depth of cut at both stages
+    and the commit's interpolation (no push)."""
     B = phi.shape[0]
-    w = kernels.WIDE
+    w = kernels.WIDE if B > kernels.LONE_MAX else 1
     rows = np.empty(w, dtype=np.int64)
     iw = np.empty((3, w), dtype=np.int64)
     tb = np.empty((7, w))  # phi, position, blades, beta, cell, angle, out
