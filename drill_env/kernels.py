@@ -31,8 +31,8 @@ import numpy as np
 from numba import literally, njit, prange
 
 from .bit_rock import eq18_law, rop_law, shifted_wob_law, tob_law
-from .drag_bit import (feed_integral_rate_law, feed_rate_law, history_depth, history_tile_depth, history_tile_push,
-                       history_tile_surface, rgd_tob_law, rgd_wob_law)
+from .drag_bit import (feed_integral_rate_law, feed_rate_law, history_commit, history_depth, history_interpolate,
+                       history_tile_depth, history_tile_push, history_tile_surface, rgd_tob_law, rgd_wob_law)
 from .drive import drawworks_step_law, integrator_rate_law, motor_torque_law
 from .wall import wall_node
 
@@ -455,7 +455,7 @@ def _run_tile(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, t
 RGD_HISTORY, RGD_TWICE = 1, 2  # values of fl[F_RGD]: the history ring; RGD_TWICE a cost probe
 # (benchmarks/rgd_history_cost.py): every history lookup done twice (same results, same
 # trajectory), so that the difference to RGD_HISTORY is the lookups' cost
-N_RGD_TILE = 7  # float scratch rows of _rgd_forces (tb): bit angle, position, depth, angle, hook, u_b, spare
+N_RGD_TILE = 6  # float scratch rows of _rgd_forces (tb): bit angle, position, depth, angle, hook, u_b
 
 
 @njit(cache=True)
@@ -489,11 +489,14 @@ def _rgd_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, rs, zs, vf, r
     for b in range(w):
         phi[b] = fr[b] + stage * sct[S_OMEGA, b] * sct[S_DT, b] + s1[b]
         pos[b] = zs[b] + ub[b]
-    if fl[F_RGD] == RGD_TWICE:
-        history_tile_depth(hist_psi, hist_s, hist_meta, rr, w, phi, pos, rs[G_BLADES], rs[G_BETA], rs[G_CELL], ang,
-                           iw, tb[6])
-    history_tile_depth(hist_psi, hist_s, hist_meta, rr, w, phi, pos, rs[G_BLADES], rs[G_BETA], rs[G_CELL], ang,
-                       iw, depth)
+    for _ in range(2 if fl[F_RGD] == RGD_TWICE else 1):
+        if w == 1:  # a lone string: the one-string function (the same values, without the tile's overhead)
+            r = rr[0]
+            depth[0] = history_depth(hist_psi[r], hist_s[r], hist_meta[r], phi[0], pos[0], rs[G_BLADES, 0],
+                                     rs[G_BETA, 0], rs[G_CELL, 0])
+        else:
+            history_tile_depth(hist_psi, hist_s, hist_meta, rr, w, phi, pos, rs[G_BLADES], rs[G_BETA], rs[G_CELL],
+                               ang, iw, depth)
     for b in range(w):
         omega = sct[S_OMEGA, b]
         a = rs[G_A, b]
@@ -723,10 +726,15 @@ def _run_tile_rgd(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cm
             tb[0, b] = fr[b] + s1[b]
             tb[1, b] = zf[b] + s2[b]
             tb[3, b] = tb[0, b] - rs[G_BETA, b]
-        if fl[F_RGD] == RGD_TWICE:
-            history_tile_surface(hist_psi, hist_s, hist_meta, rr, nb, tb[3], iw, tb[6])
-        history_tile_surface(hist_psi, hist_s, hist_meta, rr, nb, tb[3], iw, tb[2])
-        history_tile_push(hist_psi, hist_s, hist_meta, rr, nb, tb[0], tb[1], rs[G_CELL], tb[2])
+        if w == 1:  # a lone string: the one-string functions (the same values, without the tile's overhead)
+            r = rr[0]
+            if fl[F_RGD] == RGD_TWICE:
+                tb[2, 0] = history_interpolate(hist_psi[r], hist_s[r], hist_meta[r], tb[3, 0])
+            history_commit(hist_psi[r], hist_s[r], hist_meta[r], tb[0, 0], tb[1, 0], rs[G_BETA, 0], rs[G_CELL, 0])
+        else:
+            for _ in range(2 if fl[F_RGD] == RGD_TWICE else 1):
+                history_tile_surface(hist_psi, hist_s, hist_meta, rr, nb, tb[3], iw, tb[2])
+            history_tile_push(hist_psi, hist_s, hist_meta, rr, nb, tb[0], tb[1], rs[G_CELL], tb[2])
     written = 0
     for b in range(nb):
         r = rows[t0 + b]
