@@ -165,9 +165,9 @@ def test_state_carries_across_calls():
 def test_batches_equal_lone_strings_step_by_step():
     # five strings kicked differently, advanced one step per call: a batch (a padded 64-wide
     # tile) == each string alone (a tile of one), bit for bit; the padded copies leave the rings
-    # alone.  (Over multi-step calls the two tile widths differ by round-off from the second
-    # step on, as on the paper path, and the RGD string amplifies it: 1e-15 -> 7e-5 in the modal
-    # state within ten steps; see the report of issue 13.)
+    # alone.  The lone states are copies (a row slice of the batch would be a view sharing its
+    # memory, and the test would compare the batch with itself).  test_rgd_kernel.py checks
+    # multi-step calls likewise.
     sim = ReducedOrderSimulator(_dynamics(damping_ratio=0.6), substeps=2)
     d = sim.dynamics
     st = sim.initial_state(batch=5)
@@ -175,7 +175,8 @@ def test_batches_equal_lone_strings_step_by_step():
     st.modal[:, sim.n_modes:] += kicks[:, None] * sim.c_bit_phi / (sim.c_bit_phi @ sim.c_bit_phi)
     names = ("modal", "frame_angle_rad", "integrator", "applied_wob_n", "time_s", "feed", "history_psi",
              "history_surface", "history_meta")
-    lone = [type(st)(*(np.ascontiguousarray(getattr(st, a)[r:r + 1]) for a in names)) for r in range(5)]
+    lone = [type(st)(*(getattr(st, a)[r:r + 1].copy() for a in names)) for r in range(5)]
+    assert not any(np.shares_memory(getattr(one, a), getattr(st, a)) for one in lone for a in names)
     for _ in range(30):
         sim.run(st, 1, d.frame_speed_rad_s, 120e3)
         for one in lone:
