@@ -500,3 +500,19 @@ def test_limit_corner_baseline_is_max_rpm_at_the_wob_limit_and_refused_without_o
     assert "limit-corner" not in action_box(plain)
     with pytest.raises(ValueError, match="limit-corner"):
         make_agent("limit-corner", plain, None)
+
+
+def test_compare_ranks_a_failed_reference_as_the_most_vibrating():
+    """A reference run that twisted off (SSI and shock rate NaN) is out-vibrated by any run
+    that finished: 'no more vibration' counts it, and a failed challenger never counts."""
+    from training.rop_benchmark import OK, compare
+
+    def row(b, status, rop, ssi, shock):
+        return {"baseline": b, "formation": "f", "seed": 0, "status": status, "rop_m_per_h": rop, "ssi": ssi,
+                "shock_rate_1_s": shock}
+
+    rows = [row("a", OK, 5.0, 0.9, 0.0), row("ref", "twist-off", 0.0, math.nan, math.nan)]
+    c = compare(rows, "a", "ref")
+    assert c["no_more_vibration"] == 1 and c["faster"] == 1 and c["faster_and_no_more_ssi"] == 1
+    c = compare(rows, "ref", "a")
+    assert c["no_more_vibration"] == 0 and c["faster"] == 0

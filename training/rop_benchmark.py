@@ -365,6 +365,12 @@ def _rank_ssi(row) -> float:
     return math.inf if row["status"] != OK else float(row["ssi"])
 
 
+def _rank_shock(row) -> float:
+    """The shock rate for ranking: a failed run (twist-off, divergence) ranks as the most
+    vibrating (+inf), whatever it recorded before it ended (its rate may be NaN)."""
+    return math.inf if row["status"] != OK else float(row["shock_rate_1_s"])
+
+
 def aggregate(rows: list[dict]) -> dict:
     """Per baseline, over formations x seeds: median ROP, SSI (failures +inf), MSE, shock rate,
     each with its 95 % bootstrap interval; failures; the lowest coverage."""
@@ -401,7 +407,7 @@ def compare(rows: list[dict], challenger: str, reference: str) -> dict | None:
     for a, b in pairs:
         ok = _rank_ssi(a) <= _rank_ssi(b)
         if not isinstance(a["shock_rate_1_s"], str) and not isinstance(b["shock_rate_1_s"], str):
-            ok = ok and a["shock_rate_1_s"] <= b["shock_rate_1_s"]
+            ok = ok and _rank_shock(a) <= _rank_shock(b)
         calmer += ok
     both = sum(a["rop_m_per_h"] > b["rop_m_per_h"] and _rank_ssi(a) <= _rank_ssi(b) for a, b in pairs)
     ratio = [a["rop_m_per_h"] / b["rop_m_per_h"] for a, b in pairs if b["rop_m_per_h"] > 0]
