@@ -516,3 +516,16 @@ def test_compare_ranks_a_failed_reference_as_the_most_vibrating():
     assert c["no_more_vibration"] == 1 and c["faster"] == 1 and c["faster_and_no_more_ssi"] == 1
     c = compare(rows, "ref", "a")
     assert c["no_more_vibration"] == 0 and c["faster"] == 0
+
+
+def test_formation_reset_options_set_every_key():
+    """A formation's reset options name every formation key, the unset ones at the DragBitConfig
+    defaults: an env that draws formations (randomize=True) must not fill them at random."""
+    from drill_env.config import DragBitConfig
+    from training.suites import FORMATION_KEYS, RGD_HELDOUT
+
+    hard = next(f for f in RGD_HELDOUT if f.name == "hard-rock")
+    opts = hard.reset_options()
+    assert set(opts) == set(FORMATION_KEYS)
+    assert opts["intrinsic_specific_energy_pa"] == 600e6
+    assert opts["contact_friction_coefficient"] == DragBitConfig().contact_friction_coefficient

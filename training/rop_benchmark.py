@@ -298,7 +298,12 @@ def make_agent(name: str, env, autodriller: AutodrillerConfig, model_path: str |
     if name.startswith("model:"):
         from agents.residual import load_policy
 
-        return load_policy(model_path, env)
+        from .evaluate import _model_entries
+
+        # the observation statistics the model was trained with (best_vecnormalize.pkl beside a
+        # best_model.zip); a normalised model without them is refused, never run on raw inputs
+        (_, vecnormalize_path), = _model_entries([model_path]).values()
+        return load_policy(model_path, env, vecnormalize_path=vecnormalize_path)
     raise ValueError(f"unknown baseline {name!r} (known: {BASELINES + OPTIONAL_BASELINES} and model:<path>)")
 
 
@@ -307,6 +312,7 @@ def run_one(name: str, formation: Formation, seed: int, env_id: str, env_kwargs:
             model_path: str | None = None) -> tuple[dict, MSEAutodriller | None]:
     """One run (baseline x formation x seed): its row and, for the autodriller, the agent."""
     test_s = 0.0
+    baseline_dt_s = control_dt_s
     if name in ("mse-autodriller", "rop-autodriller"):
         dt = float(env_kwargs.get("control_dt_s", control_dt_s or 0.1))
         steps = (max(1, math.ceil(autodriller.settle_s / dt - 1e-9))
@@ -322,6 +328,12 @@ def run_one(name: str, formation: Formation, seed: int, env_id: str, env_kwargs:
         control_dt_s = None
     env, options = formation_env(env_id, env_kwargs, formation, route, t1, control_dt_s)
     run = f"run (baseline={name}, formation={formation.name}, seed={seed})"
+    if name.startswith("model:") and baseline_dt_s is not None \
+            and abs(float(env.unwrapped.control_dt_s) - float(baseline_dt_s)) > 1e-12:
+        env.close()
+        raise ValueError(f"{run}: the model acts every {env.unwrapped.control_dt_s:g} s (its env) but the baselines "
+                         f"every {baseline_dt_s:g} s (--control-dt-s): give --control-dt-s "
+                         f"{env.unwrapped.control_dt_s:g} so that both are scored at one control period")
     try:
         agent = make_agent(name, env, autodriller, model_path)
         if isinstance(agent, MSEAutodriller):  # the agent's own test (its WOB grid below the env's limit)

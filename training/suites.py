@@ -275,8 +275,11 @@ class Formation:
         return {k: getattr(self, k) for k in FORMATION_KEYS if getattr(self, k) is not None}
 
     def reset_options(self) -> dict:
-        """The env's reset options of this formation (the RGD ROP task's keys)."""
-        return self.values()
+        """The env's reset options of this formation (the RGD ROP task's keys): EVERY key, those
+        it does not set at the :class:`~drill_env.config.DragBitConfig` defaults, so that an env
+        that draws formations (``randomize=True``, the v2 ids) does not fill them at random."""
+        db = self.drag_bit()
+        return {k: float(getattr(db, k)) for k in FORMATION_KEYS}
 
     def drag_bit(self, base=None):
         """``base`` (a :class:`drill_env.config.DragBitConfig`; default the default one) with this
