@@ -38,6 +38,14 @@ DrillEnv/StickSlip-v0:
   env_kwargs:
     randomize: true
 
+# The ROP task on the drag-bit law (RGD, episodes of 60 s at 0.1 s: 600 steps; formations
+# drawn at every reset).  The default entry with -n 400000 (trained so), on the 2-core machine shared with other
+# work: 401408 steps in 1299 s (309 steps/s, native vector env of 8); evaluation return 602 at
+# 25k steps, 900 at 100k, best 1336 at 325k, 995 at 400k (not levelled off).  The shipped
+# models/ppo_StickSlip-v2/ is this run's best model (seed 0).
+DrillEnv/StickSlip-v2:
+  <<: *default
+
 # The set-point task (episodes of 60 s at 0.02 s: 3000 steps).  The default policy is a
 # residual over Z-Torque (agents/residual.py): the action is Z-Torque's (torque mode, tuned
 # on the nominal string, set points read from the observation) plus a learned correction of
