@@ -36,6 +36,7 @@ def test_resolve_storage():
         sweep.resolve_storage("studies.txt")
 
 
+@pytest.mark.slow  # two worker processes, each compiling and training (21 s on the CI clone)
 def test_two_workers_split_the_trials(tmp_path):
     """Two processes on one journal file, 2 trials each: 4 trials numbered 0..3, each run by
     exactly one worker, 2 per worker."""
