@@ -417,7 +417,7 @@ def _run_tile(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, t
         ws[b] = wob_set[r]
         tq[b] = torque_cmd[r]
     n_rec_max = rec_signals.shape[0]
-    k_rec = 0
+    k_rec = np.int64(0)  # int64 from the start: a literal 0 would compile the record function twice
     # sub-cycling: every requested step is fl[F_SUBSTEPS] integrator steps of S_DT
     n_sub = fl[F_SUBSTEPS]
     n_total = n_steps * n_sub
@@ -715,7 +715,7 @@ def _run_tile_rgd(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cm
         zf[b] = feed[r, 0]
         vf[b] = feed[r, 1]
     n_rec_max = rec_signals.shape[0]
-    k_rec = 0
+    k_rec = np.int64(0)  # int64 from the start: a literal 0 would compile the record function twice
     n_sub = fl[F_SUBSTEPS]
     n_total = n_steps * n_sub
     every = record_every * n_sub
@@ -834,9 +834,10 @@ def etd2_rgd_run_one(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, t
                      record_every, rec_signals, rec_modal, lam, ptr, idx, val, row0, pairs, ents, ew, clearance,
                      radius, const_force, sc, fl, feed, hist_psi, hist_s, hist_meta, rsc, rec_rgd):
     """:func:`etd2_rgd_run` for one row: only the tile of one is compiled."""
-    return _run_tile_rgd(1, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, 0, 1,
-                         n_steps, record_every, rec_signals, rec_modal, lam, ptr, idx, val, row0, pairs, ents, ew,
-                         clearance, radius, const_force, sc, fl, feed, hist_psi, hist_s, hist_meta, rsc, rec_rgd)
+    return _run_tile_rgd(1, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows,
+                         np.int64(0), np.int64(1), n_steps, record_every, rec_signals, rec_modal, lam, ptr, idx, val,
+                         row0, pairs, ents, ew, clearance, radius, const_force, sc, fl, feed, hist_psi, hist_s,
+                         hist_meta, rsc, rec_rgd)
 
 
 @njit(cache=True, parallel=True)
@@ -931,8 +932,10 @@ def etd2_run_one(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torqu
                  fl):
     """:func:`etd2_run` for one row (``rows`` of length 1): only the tile of one is compiled,
     which keeps a single env's first use short."""
-    return _run_tile(1, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, 0, 1,
-                     n_steps, record_every, rec_signals, rec_modal,
+    # t0, nb as int64 (not the literals 0, 1): the tile of one is then the same specialisation as
+    # the vector env's lone tiles (_run_one_tile), compiled once for both
+    return _run_tile(1, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, np.int64(0),
+                     np.int64(1), n_steps, record_every, rec_signals, rec_modal,
                      lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc, fl)
 
 
