@@ -19,6 +19,13 @@ before any Numba-decorated module is imported, and falls back in this order:
 5. Nothing writable: drill_env's functions compile without a cache (every new process
    compiles again), with one warning.  Other libraries' Numba functions are not touched.
 
+Numba keys a cached function on its own source file only (that file's modification time and
+size, and the function's bytecode): a kernel that calls, inlines or reads a constant of another
+module would load its stale machine code after that module changed (an editable install, a
+checkout of another commit).  :func:`stamp_with_package_sources` adds a digest of every source
+file of the package's Numba folders to the stamp of drill_env's cached functions, so that a
+change to any of them recompiles every kernel; :func:`configure` installs it.
+
 :func:`install_compile_notice` says once per process, the first time a drill_env function
 actually compiles (a cache miss), that it is compiling: a :class:`CompileNotice` warning
 (and an INFO record on the ``drill_env`` logger), so that the 30 s of a cold first
@@ -27,6 +34,7 @@ actually compiles (a cache miss), that it is compiling: a :class:`CompileNotice`
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import os
 import sys
@@ -150,7 +158,8 @@ def configure(package_dir: Path | str = PACKAGE_DIR, environ=None) -> CacheChoic
     """Apply :func:`choose_cache_dir` once per process (later calls return the first
     choice): set ``NUMBA_CACHE_DIR`` for "temp" (and Numba's live setting if Numba is
     already imported), disable caching of drill_env's functions for "none"; one
-    :class:`NumbaCacheWarning` in both cases."""
+    :class:`NumbaCacheWarning` in both cases.  Unless "none", stamps the cache of drill_env's
+    functions with the package's sources (:func:`stamp_with_package_sources`)."""
     global _configured
     if _configured is not None:
         return _configured
@@ -175,8 +184,61 @@ def configure(package_dir: Path | str = PACKAGE_DIR, environ=None) -> CacheChoic
             f"cache in every new process (about 30 s; set {CACHE_ENV_VAR} to a writable folder)",
             NumbaCacheWarning, stacklevel=2,
         )
+    if choice.source != "none":
+        stamp_with_package_sources(package_dir=package_dir)
     _configured = choice
     return choice
+
+
+def package_source_digest(package_dir: Path | str = PACKAGE_DIR, sub_dirs=NUMBA_MODULE_DIRS) -> str:
+    """sha256 (hex) of the names and contents of every ``.py`` file in the folders ``sub_dirs``
+    of ``package_dir`` (sorted; a missing folder counts as empty)."""
+    h = hashlib.sha256()
+    package_dir = Path(package_dir)
+    for sub in sub_dirs:
+        folder = package_dir / sub
+        if not folder.is_dir():
+            continue
+        for path in sorted(folder.glob("*.py")):
+            h.update(f"{sub}/{path.name}\0".encode())
+            h.update(path.read_bytes())
+            h.update(b"\0")
+    return h.hexdigest()
+
+
+_stamped_prefixes: set = set()
+
+
+def stamp_with_package_sources(module_prefix: str = "drill_env", package_dir: Path | str = PACKAGE_DIR,
+                               sub_dirs=NUMBA_MODULE_DIRS) -> None:
+    """From now on, the cache index of every cached Numba function of a ``module_prefix...``
+    module carries :func:`package_source_digest` beside Numba's own stamp of its file, so that
+    an index written before any of those files changed is stale (Numba then compiles again and
+    overwrites it).  The digest is taken once, at the first such function.  Other modules'
+    functions keep Numba's behaviour; once per prefix.  Imports Numba."""
+    if module_prefix in _stamped_prefixes:
+        return
+    from numba.core.dispatcher import Dispatcher
+    from numba.np.ufunc.ufuncbuilder import UFuncDispatcher
+
+    digest: list = []
+
+    for cls, attr in ((Dispatcher, "_cache"), (UFuncDispatcher, "cache")):
+        original = cls.enable_caching
+
+        def enable_caching(self, _original=original, _attr=attr):
+            _original(self)
+            if not _is_ours(self.py_func, module_prefix):
+                return
+            cache_file = getattr(getattr(self, _attr, None), "_cache_file", None)
+            if cache_file is None or not hasattr(cache_file, "_source_stamp"):
+                return  # NullCache (caching disabled), or a Numba without this attribute
+            if not digest:
+                digest.append(package_source_digest(package_dir, sub_dirs))
+            cache_file._source_stamp = (cache_file._source_stamp, digest[0])
+
+        cls.enable_caching = enable_caching
+    _stamped_prefixes.add(module_prefix)
 
 
 def _is_ours(py_func, prefix: str) -> bool:

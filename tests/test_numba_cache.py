@@ -249,3 +249,61 @@ def test_read_only_install_gym_make(read_only_install):
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip().endswith("ok")
     assert sum("NumbaCacheWarning" in line for line in done.stderr.splitlines()) == 1
+
+
+def test_package_source_digest_follows_every_source_file(tmp_path):
+    pkg = tmp_path / "pkg"
+    (pkg / "envs").mkdir(parents=True)
+    (pkg / "a.py").write_text("x = 1\n")
+    (pkg / "envs" / "b.py").write_text("y = 1\n")
+    (pkg / "notes.txt").write_text("not a source")
+    d0 = nc.package_source_digest(pkg, ("", "envs"))
+    (pkg / "notes.txt").write_text("changed")
+    assert nc.package_source_digest(pkg, ("", "envs")) == d0
+    (pkg / "envs" / "b.py").write_text("y = 2\n")
+    d1 = nc.package_source_digest(pkg, ("", "envs"))
+    assert d1 != d0
+    (pkg / "a.py").write_text("x = 2\n")
+    assert nc.package_source_digest(pkg, ("", "envs")) not in (d0, d1)
+    assert nc.package_source_digest(pkg, ("", "missing")) != d0
+
+
+def test_drill_env_kernels_carry_the_package_digest():
+    from drill_env import kernels
+
+    stamp = kernels.etd2_run_one._cache._cache_file._source_stamp
+    assert isinstance(stamp, tuple) and stamp[1] == nc.package_source_digest()
+
+
+def test_a_changed_callee_module_recompiles_its_caller(tmp_path):
+    """Numba alone keys a cached function on its own file: a caller whose callee (in another
+    file) changed loads its stale machine code.  With the package stamp it compiles again."""
+    pkg = tmp_path / "ncdep_pkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    leaf = "from numba import njit\n\n\n@njit(cache=True)\ndef value():\n    return {}\n"
+    (pkg / "leaf.py").write_text(leaf.format(1))
+    (pkg / "caller.py").write_text("from numba import njit\n\nfrom .leaf import value\n\n\n"
+                                   "@njit(cache=True)\ndef call():\n    return value()\n")
+    script = textwrap.dedent(f"""
+        import importlib.util, sys
+        sys.path.insert(0, {str(tmp_path)!r})
+        if sys.argv[1] == "stamp":
+            spec = importlib.util.spec_from_file_location("nc_standalone", {str(nc.__file__)!r})
+            mod = sys.modules["nc_standalone"] = importlib.util.module_from_spec(spec)
+            spec.loader.exec_module(mod)  # alone: drill_env's own import is not needed here
+            mod.stamp_with_package_sources("ncdep_pkg", {str(pkg)!r}, ("",))
+        from ncdep_pkg.caller import call
+        print(call())
+    """)
+
+    def run(mode):
+        env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / f"cache-{mode}"))
+        out = subprocess.run([sys.executable, "-c", script, mode], env=env, capture_output=True, text=True,
+                             check=True, timeout=300)
+        return int(out.stdout.split()[-1])
+
+    assert run("numba") == 1 and run("stamp") == 1
+    (pkg / "leaf.py").write_text(leaf.format(2))
+    assert run("numba") == 1  # the stale cache this guards against
+    assert run("stamp") == 2
