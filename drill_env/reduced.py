@@ -496,7 +496,8 @@ class ReducedOrderSimulator:
     def rgd_row_scalars(self, batch: int) -> np.ndarray:
         """RGD drag bit: the kernel's RGD scalars per row, (batch, N_RGD_SCALARS) (indices
         ``drill_env.kernels.G_*``)."""
-        return np.ascontiguousarray(np.broadcast_to(self._rgd_scalars, (batch, kernels.N_RGD_SCALARS)))
+        # a writable copy (a read-only array would be another Numba specialisation, row_scalars)
+        return np.array(np.broadcast_to(self._rgd_scalars, (batch, kernels.N_RGD_SCALARS)), order="C")
 
     @property
     def kernel_operators(self) -> tuple:
@@ -535,11 +536,13 @@ class ReducedOrderSimulator:
         (batch, N_SCALARS), default :meth:`scalar_parameters`, broadcast."""
         base = self._scalars if scalars is None else np.asarray(scalars, dtype=float)
         if base.shape == (kernels.N_SCALARS,):
-            return np.ascontiguousarray(np.broadcast_to(base, (batch, kernels.N_SCALARS)))
+            # a writable copy: a broadcast view of one row is contiguous but read-only, and a
+            # read-only array is a type of its own to Numba (a second compile of every kernel)
+            return np.array(np.broadcast_to(base, (batch, kernels.N_SCALARS)), order="C")
         if base.shape != (batch, kernels.N_SCALARS):
             raise ValueError(f"scalars must have shape ({kernels.N_SCALARS},) or ({batch}, {kernels.N_SCALARS}), "
                              f"got {base.shape}")
-        return np.ascontiguousarray(base)
+        return np.array(base, order="C")  # a writable copy (see above)
 
     def _all_rows(self, batch: int) -> np.ndarray:
         rows = self._rows_cache.get(batch)
