@@ -220,29 +220,12 @@ FORMATION_KEYS = ("intrinsic_specific_energy_pa", "contact_strength_pa", "contac
 """The rock and bit parameters of a formation: fields of :class:`drill_env.config.DragBitConfig`
 (the RGD law) and the reset options of the RGD ROP task (``DrillEnv/StickSlip-v2``)."""
 
-RGD_ASSUMED_TRAINING_RANGES = {
-    "intrinsic_specific_energy_pa": (250e6, 450e6),
-    "contact_strength_pa": (45e6, 80e6),
-    "contact_friction_coefficient": (0.5, 0.7),
-    "cutting_force_ratio": (0.7, 0.9),
-    "wearflat_length_m": (1.5e-3, 3.0e-3),
-}
-"""The training ranges the held-out formations are built to lie outside, ASSUMED until the RGD
-ROP task's own constant (``drill_env.envs.params.RGD_TRAINING_RANGES``) exists: about +-30 % around
-the defaults (eps 321 MPa, sigma 60 MPa, mu 0.6, zeta 0.8, l 2.14 mm).  :func:`rgd_training_ranges`
-returns the env's constant when there is one."""
-
-
 def rgd_training_ranges() -> tuple[dict, str]:
-    """(ranges, source): ``drill_env.envs.params.RGD_TRAINING_RANGES`` when it exists (source
-    "drill_env.envs.params.RGD_TRAINING_RANGES"), else :data:`RGD_ASSUMED_TRAINING_RANGES`
-    (source "assumed (training.suites.RGD_ASSUMED_TRAINING_RANGES)")."""
+    """(ranges, source): the RGD ROP task's training ranges, ``drill_env.envs.params.RGD_TRAINING_RANGES``
+    ({key: (low, high)}, SI), and where they come from (recorded in a benchmark's config)."""
     from drill_env.envs import params
 
-    ranges = getattr(params, "RGD_TRAINING_RANGES", None)
-    if ranges is not None:
-        return dict(ranges), "drill_env.envs.params.RGD_TRAINING_RANGES"
-    return dict(RGD_ASSUMED_TRAINING_RANGES), "assumed (training.suites.RGD_ASSUMED_TRAINING_RANGES)"
+    return dict(params.RGD_TRAINING_RANGES), "drill_env.envs.params.RGD_TRAINING_RANGES"
 
 
 @dataclass(frozen=True)
@@ -332,7 +315,7 @@ for _suite in FORMATION_SUITES.values():
 for _suite in SUITES.values():  # names are the keys of tables and traces
     assert len({s.name for s in _suite}) == len(_suite)
 
-__all__ = ["FORMATION_KEYS", "FORMATION_SUITES", "Formation", "RGD_ASSUMED_TRAINING_RANGES", "RGD_HELDOUT",
+__all__ = ["FORMATION_KEYS", "FORMATION_SUITES", "Formation", "RGD_HELDOUT",
            "RGD_NOMINAL", "rgd_training_ranges", "HELDOUT", "INITIAL_STATES", "NOMINAL", "QUICK", "SCENARIO_KEYS",
            "SUITES", "Scenario", "ScenarioError",
            "parse_scenario"]
