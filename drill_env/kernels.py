@@ -500,7 +500,7 @@ RGD_HISTORY, RGD_TWICE = 1, 2  # values of fl[F_RGD]: the history ring; RGD_TWIC
 N_RGD_TILE = 6  # float scratch rows of _rgd_forces (tb): bit angle, position, depth, angle, hook, u_b
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=False)
 def _rgd_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, rs, zs, vf, rr, hist_psi, hist_s, hist_meta,
                 lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, fl,
                 f, rhs, outer, s1, s2, s3, motor, top, zdot, vdot, tb, iw):
@@ -649,7 +649,7 @@ def _rgd_record(X, w, nb, fr, wa, sct, rs, zf, vf, rows, t0, hist_psi, hist_s, h
             g[4] = wa[b] - hook
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=False)
 def _run_tile_rgd(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, t0, nb,
                   n_steps, record_every, rec_signals, rec_modal,
                   lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc, fl,
@@ -795,7 +795,7 @@ def _run_tile_rgd(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cm
     return written
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=False)
 def _run_one_tile_rgd(tile, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, n_steps,
                       record_every, rec_signals, rec_modal, lam, ptr, idx, val, row0, pairs, ents, ew, clearance,
                       radius, const_force, sc, fl, feed, hist_psi, hist_s, hist_meta, rsc, rec_rgd):
@@ -810,7 +810,7 @@ def _run_one_tile_rgd(tile, X, frame, integ, wob_app, speed_set, wob_set, torque
                          clearance, radius, const_force, sc, fl, feed, hist_psi, hist_s, hist_meta, rsc, rec_rgd)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=False)
 def etd2_rgd_run(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, n_steps, record_every,
                  rec_signals, rec_modal, lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc,
                  fl, feed, hist_psi, hist_s, hist_meta, rsc, rec_rgd):
@@ -829,7 +829,7 @@ def etd2_rgd_run(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torqu
     return written
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=False)
 def etd2_rgd_run_one(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, n_steps,
                      record_every, rec_signals, rec_modal, lam, ptr, idx, val, row0, pairs, ents, ew, clearance,
                      radius, const_force, sc, fl, feed, hist_psi, hist_s, hist_meta, rsc, rec_rgd):
@@ -840,7 +840,7 @@ def etd2_rgd_run_one(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, t
                          hist_meta, rsc, rec_rgd)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=False)
 def etd2_rgd_run_parallel(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, n_steps,
                           record_every, rec_signals, rec_modal, lam, ptr, idx, val, row0, pairs, ents, ew, clearance,
                           radius, const_force, sc, fl, feed, hist_psi, hist_s, hist_meta, rsc, rec_rgd):
@@ -855,7 +855,7 @@ def etd2_rgd_run_parallel(X, frame, integ, wob_app, speed_set, wob_set, torque_c
     return written.max() if tiles.shape[0] > 0 else 0
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=False)
 def _tiles(n):
     """(start, size, width) of the tiles covering n rows: tiles of WIDE strings; a remainder
     of up to LONE_MAX strings in tiles of one, a larger one in one more (padded) wide tile."""
@@ -885,7 +885,7 @@ def group_tiles(group_sizes) -> np.ndarray:
     return np.array(table, dtype=np.int64).reshape(-1, 4)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=False)
 def _run_one_tile(tile, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, n_steps,
                   record_every, rec_signals, rec_modal, lam, ptr, idx, val, row0, pairs, ents, ew, clearance,
                   radius, const_force, sc, fl):
@@ -899,7 +899,7 @@ def _run_one_tile(tile, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd
                      lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc, fl)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=False)
 def etd2_run(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, n_steps, record_every,
              rec_signals, rec_modal, lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc, fl):
     """Advance the strings ``rows`` of a batch by n_steps requested steps (in place), tile by
@@ -926,7 +926,7 @@ def etd2_run(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mo
     return written
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=False)
 def etd2_run_one(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, n_steps, record_every,
                  rec_signals, rec_modal, lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc,
                  fl):
@@ -939,7 +939,7 @@ def etd2_run_one(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torqu
                      lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc, fl)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=False)
 def etd2_run_parallel(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, n_steps,
                       record_every, rec_signals, rec_modal, lam, ptr, idx, val, row0, pairs, ents, ew, clearance,
                       radius, const_force, sc, fl):
@@ -953,7 +953,7 @@ def etd2_run_parallel(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, 
     return written.max() if tiles.shape[0] > 0 else 0
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=False)
 def etd2_run_groups(ops, tiles, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, n_steps,
                     record_every, rec_signals, rec_modal, sc):
     """:func:`etd2_run_parallel` for rows that belong to different string models, in one call:

@@ -22,6 +22,7 @@ import pytest
 from gymnasium import spaces
 from gymnasium.utils.env_checker import check_env as gym_check_env
 
+from drill_env._numba_cache import CompileNotice
 import drill_env  # noqa: F401  (registers the ids)
 from drill_env.envs import StickSlipEnv
 
@@ -86,6 +87,7 @@ def test_gymnasium_env_checker(env_id):
     env = gym.make(env_id)
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # the checker's warnings are failures here
+        warnings.simplefilter("ignore", CompileNotice)  # a first compile in this process is not a checker warning
         gym_check_env(env.unwrapped)
     env.close()
 
@@ -96,6 +98,7 @@ def test_sb3_env_checker(env_id):
     env = gym.make(env_id)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
+        warnings.simplefilter("ignore", CompileNotice)  # a first compile in this process is not a checker warning
         sb3_checker.check_env(env.unwrapped, warn=True)
     env.close()
 

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
 
+from drill_env._numba_cache import CompileNotice
 import drill_env  # noqa: F401  (registers the ids)
 from drill_env.envs import StickSlipEnv, StickSlipVectorEnv
 from drill_env.envs.params import RPM, SET_POINT_PIPE_LENGTH_GRID_M, StickSlipParams
@@ -46,11 +47,13 @@ def test_env_checkers(env_id):
     env = gym.make(env_id, **FAST)  # (gym.make warns that v0 has a newer version: not the checkers')
     with warnings.catch_warnings():
         warnings.simplefilter("error")
+        warnings.simplefilter("ignore", CompileNotice)  # a first compile in this process is not a checker warning
         gym_check_env(env.unwrapped)
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
     env = gym.make(env_id, **FAST)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
+        warnings.simplefilter("ignore", CompileNotice)  # a first compile in this process is not a checker warning
         sb3_checker.check_env(env.unwrapped, warn=True)
 
 

@@ -113,3 +113,51 @@ def test_row_scalars_are_writable_c_arrays():
         for arr in (sim.row_scalars(batch), sim.row_scalars(batch, sim.scalar_parameters()),
                     sim.row_scalars(batch, np.tile(sim.scalar_parameters(), (batch, 1))), rgd.rgd_row_scalars(batch)):
             assert arr.flags.writeable and arr.flags.c_contiguous and arr.shape[0] == batch
+
+
+def test_every_compiled_function_states_its_fast_math():
+    """A Numba function without an explicit ``fastmath`` inherits its first caller's: the same
+    history lookup compiled first under a fast-math record function and then reused by the
+    strict-IEEE rgd tile (or loaded from the cache in another process) gave other numbers than
+    compiled alone.  Every non-inlined function of the package states it (inlined ones take
+    their caller's, by design)."""
+    import importlib
+
+    from numba.core.registry import CPUDispatcher
+
+    unstated = []
+    for name in ("drill_env.kernels", "drill_env.drag_bit", "drill_env.metrics", "drill_env.wall",
+                 "drill_env.envs.post"):
+        mod = importlib.import_module(name)
+        for attr, obj in vars(mod).items():
+            if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == name:
+                if obj.targetoptions.get("inline", "never") == "always":
+                    continue
+                if "fastmath" not in obj.targetoptions:
+                    unstated.append(f"{name}.{attr}")
+    assert unstated == []
+
+
+def test_an_unstated_fast_math_is_inherited_from_the_caller():
+    """The Numba behaviour the test above guards against (so that it fails if Numba changes)."""
+    from numba import njit
+
+    def body(a):
+        s = 0.0
+        for x in a:
+            s += x * 1.5
+        return s
+
+    unstated, strict = njit(body), njit(fastmath=False)(body)
+
+    @njit(fastmath=True)
+    def caller(a):
+        return unstated(a) + strict(a)
+
+    caller(np.ones(3))
+
+    def is_fast(f):
+        ir = "\n".join(f.inspect_llvm().values())
+        return "fadd fast" in ir or "fmul fast" in ir
+
+    assert is_fast(unstated) and not is_fast(strict)
