@@ -39,6 +39,7 @@ import logging
 import os
 import sys
 import tempfile
+import types
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -206,6 +207,27 @@ def package_source_digest(package_dir: Path | str = PACKAGE_DIR, sub_dirs=NUMBA_
     return h.hexdigest()
 
 
+def keyed_data_name(cache_file, key) -> str:
+    """The data file of cache entry ``key``: the index's base name and a hash of the key."""
+    return f"{cache_file._index_name[:-len('.nbi')]}.k{hashlib.sha256(repr(key).encode()).hexdigest()[:16]}.nbc"
+
+
+def keyed_save(cache_file, key, data) -> None:
+    """Numba's ``IndexDataCacheFile.save`` with the data file named by its key
+    (:func:`keyed_data_name`) and written before the index.  Numba numbers the data files from
+    the index it loaded, and writes the index first: two processes compiling different
+    signatures of one function at the same time (two test workers, a vector env's workers) can
+    both take number 1, and the index entry of one signature then names the other's machine
+    code.  Keyed names cannot collide; a concurrent save can still drop the other's index entry,
+    which costs a compile, never a wrong load."""
+    name = keyed_data_name(cache_file, key)
+    cache_file._save_data(name, data)
+    overloads = cache_file._load_index()
+    if overloads.get(key) != name:
+        overloads[key] = name
+        cache_file._save_index(overloads)
+
+
 _stamped_prefixes: set = set()
 
 
@@ -214,7 +236,8 @@ def stamp_with_package_sources(module_prefix: str = "drill_env", package_dir: Pa
     """From now on, the cache index of every cached Numba function of a ``module_prefix...``
     module carries :func:`package_source_digest` beside Numba's own stamp of its file, so that
     an index written before any of those files changed is stale (Numba then compiles again and
-    overwrites it).  The digest is taken once, at the first such function.  Other modules'
+    overwrites it), and saves its entries with :func:`keyed_save`.  The digest is taken once, at
+    the first such function.  Other modules'
     functions keep Numba's behaviour; once per prefix.  Imports Numba."""
     if module_prefix in _stamped_prefixes:
         return
@@ -236,6 +259,8 @@ def stamp_with_package_sources(module_prefix: str = "drill_env", package_dir: Pa
             if not digest:
                 digest.append(package_source_digest(package_dir, sub_dirs))
             cache_file._source_stamp = (cache_file._source_stamp, digest[0])
+            if hasattr(cache_file, "_save_data") and hasattr(cache_file, "_save_index"):
+                cache_file.save = types.MethodType(keyed_save, cache_file)
 
         cls.enable_caching = enable_caching
     _stamped_prefixes.add(module_prefix)

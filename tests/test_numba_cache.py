@@ -307,3 +307,33 @@ def test_a_changed_callee_module_recompiles_its_caller(tmp_path):
     (pkg / "leaf.py").write_text(leaf.format(2))
     assert run("numba") == 1  # the stale cache this guards against
     assert run("stamp") == 2
+
+
+def test_keyed_saves_never_point_one_signature_at_anothers_code(tmp_path):
+    """Two writers with stale views of one index (two processes compiling different signatures
+    at once): every entry that survives loads its own data; Numba's numbering gave both the
+    same data file."""
+    from numba.core.caching import IndexDataCacheFile
+
+    def cache_file():
+        return IndexDataCacheFile(str(tmp_path), "probe-1.py311", ("stamp", "digest"))
+
+    a, b = cache_file(), cache_file()
+    assert nc.keyed_data_name(a, ("sig1",)) == nc.keyed_data_name(b, ("sig1",))
+    assert nc.keyed_data_name(a, ("sig1",)) != nc.keyed_data_name(a, ("sig2",))
+    stale = b._load_index()
+    nc.keyed_save(a, ("sig1",), "code of sig1")
+    b._load_index = lambda: dict(stale)  # b has not seen a's entry
+    nc.keyed_save(b, ("sig2",), "code of sig2")
+    reader = cache_file()
+    assert reader.load(("sig2",)) == "code of sig2"
+    assert reader.load(("sig1",)) in (None, "code of sig1")  # dropped (a recompile), never sig2's
+    nc.keyed_save(reader, ("sig1",), "code of sig1")
+    assert cache_file().load(("sig1",)) == "code of sig1" and cache_file().load(("sig2",)) == "code of sig2"
+
+
+def test_drill_env_kernels_save_with_keyed_names():
+    from drill_env import kernels
+
+    cache_file = kernels.etd2_run_one._cache._cache_file
+    assert cache_file.save.__func__ is nc.keyed_save
