@@ -555,8 +555,9 @@ def main(argv=None) -> int:
     p.add_argument("--formation-route", default="reset-options", choices=ROUTES)
     p.add_argument("--baselines", nargs="*", default=list(BASELINES), choices=list(BASELINES + OPTIONAL_BASELINES))
     p.add_argument("--model", nargs="*", default=[])
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--seeds", type=int, default=3)
+    p.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    p.add_argument("--seeds", type=int, default=3,
+                   help="number of seeds, --seed, --seed + 1, ... (default 3; a count, not a list)")
     p.add_argument("--settle-s", type=float, default=15.0)
     p.add_argument("--hold-s", type=float, default=60.0)
     p.add_argument("--control-dt-s", type=float, default=CONTROL_DT_S)
