@@ -73,7 +73,24 @@ FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 
 # ----------------------------------------------------------------- sparse helpers
-@njit(cache=True, fastmath=FASTMATH, inline="always")
+# Each helper is compiled twice from one body.  The paper law's tile functions call it as a
+# function of its own (fast-math, compiled once for every tile width and reused, LLVM inlines
+# it where it pays): inlining it into them at the level of Numba's IR, as before, made Numba
+# copy, type and lower its body again at every one of the 30 call sites, per tile width (a
+# fifth to a quarter of a single env's cold start).  Its offsets and tensor indices are passed
+# as int64, not as literals, which would compile a specialisation of their own.  The RGD tile functions inline it (``<name>_inline``): there it must
+# take its caller's strict IEEE arithmetic (see "RGD drag bit" below), which an inlined body
+# does and a separately compiled one does not.
+_INLINE_TWINS = {}
+
+
+def _sparse_helper(py_func):
+    """The fast-math dispatcher of ``py_func``; its inlined twin goes to ``_INLINE_TWINS``."""
+    _INLINE_TWINS[py_func.__name__] = njit(cache=True, fastmath=FASTMATH, inline="always")(py_func)
+    return njit(cache=True, fastmath=FASTMATH)(py_func)
+
+
+@_sparse_helper
 def _csc_add(ptr, idx, val, c0, n_cols, X, x0, Y, y0, sign, w):
     """Y[y0 + i, :w] += sign * sum_k A[i, k] X[x0 + k, :w] for the column-stored pool matrix A
     starting at column c0 (columns outer: consecutive updates hit different rows)."""
@@ -85,7 +102,7 @@ def _csc_add(ptr, idx, val, c0, n_cols, X, x0, Y, y0, sign, w):
                 Y[i, b] += v * X[x0 + k, b]
 
 
-@njit(cache=True, fastmath=FASTMATH, inline="always")
+@_sparse_helper
 def _row_dot(ptr, idx, val, row, X, x0, out, w):
     """out[:w] = sum_k A[row, k] X[x0 + k, :w] (one row of a row-stored pool matrix)."""
     if w == 1:
@@ -103,7 +120,7 @@ def _row_dot(ptr, idx, val, row, X, x0, out, w):
             out[b] += v * X[c, b]
 
 
-@njit(cache=True, fastmath=FASTMATH, inline="always")
+@_sparse_helper
 def _row_dot_one(ptr, idx, val, row, X, x0, b):
     """sum_k A[row, k] X[x0 + k, b] for one string b."""
     acc = 0.0
@@ -112,7 +129,7 @@ def _row_dot_one(ptr, idx, val, row, X, x0, b):
     return acc
 
 
-@njit(cache=True, fastmath=FASTMATH, inline="always")
+@_sparse_helper
 def _row_scatter(ptr, idx, val, row, s, F, w):
     """F[i, :w] += A[row, i] s[:w] (a row of a row-stored pool matrix used as a force column)."""
     for e in range(ptr[row], ptr[row + 1]):
@@ -122,7 +139,7 @@ def _row_scatter(ptr, idx, val, row, s, F, w):
             F[i, b] += v * s[b]
 
 
-@njit(cache=True, fastmath=FASTMATH, inline="always")
+@njit(cache=True, fastmath=FASTMATH)  # the paper law's only (no inlined twin)
 def _contract(pairs, ents, ew, t, A, a0, C, c0, F, outer, w):
     """F[i, :w] -= sum_(j,k) T[i, j, k] A[a0 + j, :w] C[c0 + k, :w] for tensor t of the pool
     (:func:`pack_tensors`; entries pair-major, so each pair's product is formed once, in the
@@ -144,7 +161,7 @@ def _contract(pairs, ents, ew, t, A, a0, C, c0, F, outer, w):
     _contract_entries(pairs, ents, ew, t, A, a0, C, c0, F, outer, w)
 
 
-@njit(cache=True, fastmath=FASTMATH, inline="always")
+@_sparse_helper
 def _contract_entries(pairs, ents, ew, t, A, a0, C, c0, F, outer, w):
     """:func:`_contract` entry by entry, pair-major (its wide-tile form; ``outer`` (>= w)): the
     order of the operations on a string does not depend on w."""
@@ -165,6 +182,13 @@ def _contract_entries(pairs, ents, ew, t, A, a0, C, c0, F, outer, w):
             e += 1
 
 
+_csc_add_inline = _INLINE_TWINS["_csc_add"]
+_row_dot_inline = _INLINE_TWINS["_row_dot"]
+_row_dot_one_inline = _INLINE_TWINS["_row_dot_one"]
+_row_scatter_inline = _INLINE_TWINS["_row_scatter"]
+_contract_entries_inline = _INLINE_TWINS["_contract_entries"]
+
+
 # ----------------------------------------------------------------- one tile
 @njit(cache=True, fastmath=FASTMATH)
 def _tile_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, lam, ptr, idx, val, row0,
@@ -173,12 +197,15 @@ def _tile_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, lam, ptr, id
     motor, top.  ``stage`` 0: at the step's start, 1: at its end (frame angle + Omega dt)."""
     literally(w)  # compiled per tile width: the loops over the strings have a constant length
     m = lam.shape[0]
+    # the helpers' offsets and tensor indices as int64: a literal (0, T_N) would compile a
+    # specialisation of the helper of its own
+    q0 = np.int64(0)
     rd = row0[M_READ]
     for i in range(m):
         c = const_force[i] if fl[F_CONST_FORCE] else 0.0
         for b in range(w):
             f[i, b] = c
-    _row_dot(ptr, idx, val, rd + R_BIT_PHI, X, 0, s1, w)   # bit twist
+    _row_dot(ptr, idx, val, rd + R_BIT_PHI, X, q0, s1, w)   # bit twist
     _row_dot(ptr, idx, val, rd + R_BIT_PHI, X, m, s2, w)   # bit twist rate
     _row_dot(ptr, idx, val, rd + R_TOP_PHI, X, m, s3, w)   # top twist rate
     for b in range(w):
@@ -215,7 +242,7 @@ def _tile_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, lam, ptr, id
             for i in range(m):
                 for b in range(w):
                     rhs[i, b] = 0.0
-            _csc_add(ptr, idx, val, row0[M_KW], m, X, 0, rhs, 0, 1.0, w)
+            _csc_add(ptr, idx, val, row0[M_KW], m, X, q0, rhs, q0, 1.0, w)
             for i in range(m):
                 for b in range(w):
                     f[i, b] -= s3[b] * rhs[i, b]
@@ -225,8 +252,8 @@ def _tile_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, lam, ptr, id
             rw = row0[M_PW] + node
             if ptr[rv] == ptr[rv + 1] and ptr[rw] == ptr[rw + 1]:
                 continue
-            _row_dot(ptr, idx, val, rv, X, 0, s1, w)
-            _row_dot(ptr, idx, val, rw, X, 0, s2, w)
+            _row_dot(ptr, idx, val, rv, X, q0, s1, w)
+            _row_dot(ptr, idx, val, rw, X, q0, s2, w)
             c2 = clearance[node] * clearance[node]
             for b in range(w):
                 v = s1[b]
@@ -246,15 +273,15 @@ def _tile_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, lam, ptr, id
                 for e in range(ptr[rp], ptr[rp + 1]):
                     f[idx[e], b] += tqw * val[e]
     if fl[F_COUPLING]:
-        _contract(pairs, ents, ew, T_N, X, 0, X, 0, f, outer, w)
-        _contract(pairs, ents, ew, T_H, X, m, X, m, f, outer, w)
+        _contract(pairs, ents, ew, np.int64(T_N), X, q0, X, q0, f, outer, w)
+        _contract(pairs, ents, ew, np.int64(T_H), X, m, X, m, f, outer, w)
         # the linear acceleration estimate the coupling mass acts on: f - Lambda q - D q'
         for i in range(m):
             li = lam[i]
             for b in range(w):
                 rhs[i, b] = f[i, b] - li * X[i, b]
-        _csc_add(ptr, idx, val, row0[M_DAMP], m, X, m, rhs, 0, -1.0, w)
-        _contract(pairs, ents, ew, T_T, rhs, 0, X, 0, f, outer, w)
+        _csc_add(ptr, idx, val, row0[M_DAMP], m, X, m, rhs, q0, -1.0, w)
+        _contract(pairs, ents, ew, np.int64(T_T), rhs, q0, X, q0, f, outer, w)
 
 
 @njit(cache=True, fastmath=FASTMATH)
@@ -265,12 +292,13 @@ def _tile_record(X, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, va
     lateral ones, LATERAL_SIGNALS, from scratch lat_x (6, w)); recording only, no dynamics."""
     literally(w)
     n_nodes = clearance.shape[0]
+    q0 = np.int64(0)  # int64 offset (see _tile_forces)
     rd = row0[M_READ]
-    _row_dot(ptr, idx, val, rd + R_BIT_PHI, X, 0, s1, w)
+    _row_dot(ptr, idx, val, rd + R_BIT_PHI, X, q0, s1, w)
     _row_dot(ptr, idx, val, rd + R_BIT_PHI, X, m, s2, w)
     _row_dot(ptr, idx, val, rd + R_TOP_PHI, X, m, s3, w)
-    _row_dot(ptr, idx, val, rd + R_TORQUE, X, 0, s4, w)
-    _row_dot(ptr, idx, val, rd + R_HOOK, X, 0, s5, w)
+    _row_dot(ptr, idx, val, rd + R_TORQUE, X, q0, s4, w)
+    _row_dot(ptr, idx, val, rd + R_HOOK, X, q0, s5, w)
     for b in range(w):
         lat2[b] = 0.0
         lat_v[b] = 0.0
@@ -294,8 +322,8 @@ def _tile_record(X, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, va
         for b in range(w):
             lat_x[j, b] = 0.0
     for node in range(n_nodes):  # largest lateral displacement (squared) over the nodes
-        _row_dot(ptr, idx, val, row0[M_PV] + node, X, 0, lat_v, w)
-        _row_dot(ptr, idx, val, row0[M_PW] + node, X, 0, lat_w, w)
+        _row_dot(ptr, idx, val, row0[M_PV] + node, X, q0, lat_v, w)
+        _row_dot(ptr, idx, val, row0[M_PW] + node, X, q0, lat_w, w)
         for b in range(w):
             lat2[b] = max(lat2[b], lat_v[b] * lat_v[b] + lat_w[b] * lat_w[b])
         bha = node >= bha0
@@ -374,6 +402,7 @@ def _run_tile(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, t
     last string).  Returns the number of useful records written."""
     w = literally(width)
     m = lam.shape[0]
+    q0 = np.int64(0)  # int64 offset (see _tile_forces)
     m2 = 2 * m
     Xt = np.empty((m2, w))
     A = np.empty((m2, w))
@@ -439,8 +468,8 @@ def _run_tile(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, t
         for j in range(m2):
             for b in range(w):
                 A[j, b] = 0.0
-        _csc_add(ptr, idx, val, row0[M_E], m2, Xt, 0, A, 0, 1.0, w)
-        _csc_add(ptr, idx, val, row0[M_F1], m, U0, 0, A, 0, 1.0, w)
+        _csc_add(ptr, idx, val, row0[M_E], m2, Xt, q0, A, q0, 1.0, w)
+        _csc_add(ptr, idx, val, row0[M_F1], m, U0, q0, A, q0, 1.0, w)
         # the drive's integrator advances with the step-start speed error (explicit)
         for b in range(w):
             s4[b] = integrator_rate_law(top[b], sp[b], motor[b], sct[S_TMAX, b]) * sct[S_DT, b] \
@@ -454,7 +483,7 @@ def _run_tile(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, t
         for j in range(m2):
             for b in range(w):
                 Xt[j, b] = A[j, b]
-        _csc_add(ptr, idx, val, row0[M_F2DT], m, U1, 0, Xt, 0, 1.0, w)
+        _csc_add(ptr, idx, val, row0[M_F2DT], m, U1, q0, Xt, q0, 1.0, w)
         for b in range(w):
             dt = sct[S_DT, b]
             ig[b] += s4[b]
@@ -523,11 +552,11 @@ def _rgd_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, rs, zs, vf, r
         c = const_force[i] if fl[F_CONST_FORCE] else 0.0
         for b in range(w):
             f[i, b] = c
-    _row_dot(ptr, idx, val, rd + R_BIT_PHI, X, 0, s1, w)   # bit twist
-    _row_dot(ptr, idx, val, rd + R_BIT_PHI, X, m, s2, w)   # bit twist rate
-    _row_dot(ptr, idx, val, rd + R_TOP_PHI, X, m, s3, w)   # top twist rate
-    _row_dot(ptr, idx, val, rd + R_BIT_U, X, 0, ub, w)     # bit axial deviation
-    _row_dot(ptr, idx, val, rd + R_HOOK, X, 0, hook, w)    # hook-load deviation
+    _row_dot_inline(ptr, idx, val, rd + R_BIT_PHI, X, 0, s1, w)   # bit twist
+    _row_dot_inline(ptr, idx, val, rd + R_BIT_PHI, X, m, s2, w)   # bit twist rate
+    _row_dot_inline(ptr, idx, val, rd + R_TOP_PHI, X, m, s3, w)   # top twist rate
+    _row_dot_inline(ptr, idx, val, rd + R_BIT_U, X, 0, ub, w)     # bit axial deviation
+    _row_dot_inline(ptr, idx, val, rd + R_HOOK, X, 0, hook, w)    # hook-load deviation
     for b in range(w):
         phi[b] = fr[b] + stage * sct[S_OMEGA, b] * sct[S_DT, b] + s1[b]
         pos[b] = zs[b] + ub[b]
@@ -556,10 +585,10 @@ def _rgd_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, rs, zs, vf, r
                                   sct[S_KP, b], sct[S_KI, b], sct[S_TMAX, b], sct[S_WMAX, b])
         motor[b] = mt
         top[b] = top_speed
-    _row_scatter(ptr, idx, val, rd + R_BIT_PHI, s1, f, w)
-    _row_scatter(ptr, idx, val, rd + R_BIT_U, s2, f, w)
+    _row_scatter_inline(ptr, idx, val, rd + R_BIT_PHI, s1, f, w)
+    _row_scatter_inline(ptr, idx, val, rd + R_BIT_U, s2, f, w)
     if fl[F_TOP_DRIVE]:
-        _row_scatter(ptr, idx, val, rd + R_TOP_PHI, motor, f, w)
+        _row_scatter_inline(ptr, idx, val, rd + R_TOP_PHI, motor, f, w)
     if fl[F_LATERAL]:
         any_dwob = False
         for b in range(w):
@@ -570,7 +599,7 @@ def _rgd_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, rs, zs, vf, r
             for i in range(m):
                 for b in range(w):
                     rhs[i, b] = 0.0
-            _csc_add(ptr, idx, val, row0[M_KW], m, X, 0, rhs, 0, 1.0, w)
+            _csc_add_inline(ptr, idx, val, row0[M_KW], m, X, 0, rhs, 0, 1.0, w)
             for i in range(m):
                 for b in range(w):
                     if s3[b] != 0.0:  # a string without a WOB change is left alone (as in a tile of one)
@@ -581,8 +610,8 @@ def _rgd_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, rs, zs, vf, r
             rw = row0[M_PW] + node
             if ptr[rv] == ptr[rv + 1] and ptr[rw] == ptr[rw + 1]:
                 continue
-            _row_dot(ptr, idx, val, rv, X, 0, s1, w)
-            _row_dot(ptr, idx, val, rw, X, 0, s2, w)
+            _row_dot_inline(ptr, idx, val, rv, X, 0, s1, w)
+            _row_dot_inline(ptr, idx, val, rw, X, 0, s2, w)
             c2 = clearance[node] * clearance[node]
             for b in range(w):
                 v = s1[b]
@@ -590,9 +619,9 @@ def _rgd_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, rs, zs, vf, r
                 if v * v + u * u <= c2:
                     continue
                 rp = row0[M_PPHI] + node
-                vd = _row_dot_one(ptr, idx, val, rv, X, m, b)
-                wd = _row_dot_one(ptr, idx, val, rw, X, m, b)
-                phid = _row_dot_one(ptr, idx, val, rp, X, m, b)
+                vd = _row_dot_one_inline(ptr, idx, val, rv, X, m, b)
+                wd = _row_dot_one_inline(ptr, idx, val, rw, X, m, b)
+                phid = _row_dot_one_inline(ptr, idx, val, rp, X, m, b)
                 fv, fw, tqw = wall_node(v, u, vd, wd, sct[S_OMEGA, b] + phid, clearance[node], radius[node],
                                         sct[S_WALL_K, b], sct[S_WALL_MU, b], sct[S_WALL_VREG, b])
                 for e in range(ptr[rv], ptr[rv + 1]):
@@ -602,15 +631,15 @@ def _rgd_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, rs, zs, vf, r
                 for e in range(ptr[rp], ptr[rp + 1]):
                     f[idx[e], b] += tqw * val[e]
     if fl[F_COUPLING]:
-        _contract_entries(pairs, ents, ew, T_N, X, 0, X, 0, f, outer, w)
-        _contract_entries(pairs, ents, ew, T_H, X, m, X, m, f, outer, w)
+        _contract_entries_inline(pairs, ents, ew, T_N, X, 0, X, 0, f, outer, w)
+        _contract_entries_inline(pairs, ents, ew, T_H, X, m, X, m, f, outer, w)
         # the linear acceleration estimate the coupling mass acts on: f - Lambda q - D q'
         for i in range(m):
             li = lam[i]
             for b in range(w):
                 rhs[i, b] = f[i, b] - li * X[i, b]
-        _csc_add(ptr, idx, val, row0[M_DAMP], m, X, m, rhs, 0, -1.0, w)
-        _contract_entries(pairs, ents, ew, T_T, rhs, 0, X, 0, f, outer, w)
+        _csc_add_inline(ptr, idx, val, row0[M_DAMP], m, X, m, rhs, 0, -1.0, w)
+        _contract_entries_inline(pairs, ents, ew, T_T, rhs, 0, X, 0, f, outer, w)
 
 
 @njit(cache=True, fastmath=FASTMATH)
@@ -627,11 +656,11 @@ def _rgd_record(X, w, nb, fr, wa, sct, rs, zf, vf, rows, t0, hist_psi, hist_s, h
                     rec_rgd[k_rec, row, s] = np.nan
             continue
         omega = sct[S_OMEGA, b]
-        phi = fr[b] + _row_dot_one(ptr, idx, val, rd + R_BIT_PHI, X, 0, b)
-        u_b = _row_dot_one(ptr, idx, val, rd + R_BIT_U, X, 0, b)
-        ud_b = _row_dot_one(ptr, idx, val, rd + R_BIT_U, X, m, b)
-        speed = omega + _row_dot_one(ptr, idx, val, rd + R_BIT_PHI, X, m, b)
-        hook = _row_dot_one(ptr, idx, val, rd + R_HOOK, X, 0, b)
+        phi = fr[b] + _row_dot_one_inline(ptr, idx, val, rd + R_BIT_PHI, X, 0, b)
+        u_b = _row_dot_one_inline(ptr, idx, val, rd + R_BIT_U, X, 0, b)
+        ud_b = _row_dot_one_inline(ptr, idx, val, rd + R_BIT_U, X, m, b)
+        speed = omega + _row_dot_one_inline(ptr, idx, val, rd + R_BIT_PHI, X, m, b)
+        hook = _row_dot_one_inline(ptr, idx, val, rd + R_HOOK, X, 0, b)
         depth = history_depth(hist_psi[row], hist_s[row], hist_meta[row], phi, zf[b] + u_b, rs[G_BLADES, b],
                               rs[G_BETA, b], rs[G_CELL, b])
         a = rs[G_A, b]
@@ -738,8 +767,8 @@ def _run_tile_rgd(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cm
         for j in range(m2):
             for b in range(w):
                 A[j, b] = 0.0
-        _csc_add(ptr, idx, val, row0[M_E], m2, Xt, 0, A, 0, 1.0, w)
-        _csc_add(ptr, idx, val, row0[M_F1], m, U0, 0, A, 0, 1.0, w)
+        _csc_add_inline(ptr, idx, val, row0[M_E], m2, Xt, 0, A, 0, 1.0, w)
+        _csc_add_inline(ptr, idx, val, row0[M_F1], m, U0, 0, A, 0, 1.0, w)
         for b in range(w):
             dt = sct[S_DT, b]
             s4[b] = integrator_rate_law(top[b], sp[b], motor[b], sct[S_TMAX, b]) * dt if fl[F_TOP_DRIVE] else 0.0
@@ -754,7 +783,7 @@ def _run_tile_rgd(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cm
         for j in range(m2):
             for b in range(w):
                 Xt[j, b] = A[j, b]
-        _csc_add(ptr, idx, val, row0[M_F2DT], m, U1, 0, Xt, 0, 1.0, w)
+        _csc_add_inline(ptr, idx, val, row0[M_F2DT], m, U1, 0, Xt, 0, 1.0, w)
         for b in range(w):
             dt = sct[S_DT, b]
             ig[b] += s4[b]
@@ -764,8 +793,8 @@ def _run_tile_rgd(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cm
             zf[b] += 0.5 * dt * (zd0[b] + zd1[b])
             vf[b] += 0.5 * dt * (vd0[b] + vd1[b])
         # commit the completed step, the nb real strings (a padded copy reads the last one's ring)
-        _row_dot(ptr, idx, val, rd + R_BIT_PHI, Xt, 0, s1, w)
-        _row_dot(ptr, idx, val, rd + R_BIT_U, Xt, 0, s2, w)
+        _row_dot_inline(ptr, idx, val, rd + R_BIT_PHI, Xt, 0, s1, w)
+        _row_dot_inline(ptr, idx, val, rd + R_BIT_U, Xt, 0, s2, w)
         for b in range(w):
             tb[0, b] = fr[b] + s1[b]
             tb[1, b] = zf[b] + s2[b]

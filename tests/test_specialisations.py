@@ -58,6 +58,12 @@ TILE_FUNCTIONS = {
     "drill_env.kernels._run_tile_rgd": 0,
     "drill_env.kernels._rgd_forces": 1,
     "drill_env.kernels._rgd_record": 1,
+    # the sparse helpers of the paper law's tile functions (compiled per width, not inlined)
+    "drill_env.kernels._csc_add": 10,
+    "drill_env.kernels._row_dot": 7,
+    "drill_env.kernels._row_scatter": 6,
+    "drill_env.kernels._contract": 10,
+    "drill_env.kernels._contract_entries": 10,
 }
 
 
