@@ -73,24 +73,21 @@ FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 
 # ----------------------------------------------------------------- sparse helpers
-# Each helper is compiled twice from one body.  The paper law's tile functions call it as a
-# function of its own (fast-math, compiled once for every tile width and reused, LLVM inlines
-# it where it pays): inlining it into them at the level of Numba's IR, as before, made Numba
-# copy, type and lower its body again at every one of the 30 call sites, per tile width (a
-# fifth to a quarter of a single env's cold start).  Its offsets and tensor indices are passed
-# as int64, not as literals, which would compile a specialisation of their own.  The RGD tile functions inline it (``<name>_inline``): there it must
-# take its caller's strict IEEE arithmetic (see "RGD drag bit" below), which an inlined body
-# does and a separately compiled one does not.
-_INLINE_TWINS = {}
+# The paper law's tile functions call each helper as a function of its own (fast-math,
+# compiled once for every tile width and reused; LLVM inlines it where it pays).  Inlining it
+# into them at the level of Numba's IR, as before, made Numba copy, type and lower its body
+# again at every one of the 30 call sites, per tile width (a fifth to a quarter of a single
+# env's cold start).  Its offsets and tensor indices are passed as int64, not as literals,
+# which would compile a specialisation of their own.  The RGD tile functions call an inlined
+# twin of the same body (``<name>_inline``, :func:`_inline_twin`): there it must take its
+# caller's strict IEEE arithmetic (see "RGD drag bit" below), which an inlined body does and
+# a separately compiled one does not.
+def _inline_twin(helper):
+    """A dispatcher of ``helper``'s body that Numba inlines into its callers."""
+    return njit(cache=True, fastmath=FASTMATH, inline="always")(helper.py_func)
 
 
-def _sparse_helper(py_func):
-    """The fast-math dispatcher of ``py_func``; its inlined twin goes to ``_INLINE_TWINS``."""
-    _INLINE_TWINS[py_func.__name__] = njit(cache=True, fastmath=FASTMATH, inline="always")(py_func)
-    return njit(cache=True, fastmath=FASTMATH)(py_func)
-
-
-@_sparse_helper
+@njit(cache=True, fastmath=FASTMATH)
 def _csc_add(ptr, idx, val, c0, n_cols, X, x0, Y, y0, sign, w):
     """Y[y0 + i, :w] += sign * sum_k A[i, k] X[x0 + k, :w] for the column-stored pool matrix A
     starting at column c0 (columns outer: consecutive updates hit different rows)."""
@@ -102,7 +99,7 @@ def _csc_add(ptr, idx, val, c0, n_cols, X, x0, Y, y0, sign, w):
                 Y[i, b] += v * X[x0 + k, b]
 
 
-@_sparse_helper
+@njit(cache=True, fastmath=FASTMATH)
 def _row_dot(ptr, idx, val, row, X, x0, out, w):
     """out[:w] = sum_k A[row, k] X[x0 + k, :w] (one row of a row-stored pool matrix)."""
     if w == 1:
@@ -120,7 +117,7 @@ def _row_dot(ptr, idx, val, row, X, x0, out, w):
             out[b] += v * X[c, b]
 
 
-@_sparse_helper
+@njit(cache=True, fastmath=FASTMATH)
 def _row_dot_one(ptr, idx, val, row, X, x0, b):
     """sum_k A[row, k] X[x0 + k, b] for one string b."""
     acc = 0.0
@@ -129,7 +126,7 @@ def _row_dot_one(ptr, idx, val, row, X, x0, b):
     return acc
 
 
-@_sparse_helper
+@njit(cache=True, fastmath=FASTMATH)
 def _row_scatter(ptr, idx, val, row, s, F, w):
     """F[i, :w] += A[row, i] s[:w] (a row of a row-stored pool matrix used as a force column)."""
     for e in range(ptr[row], ptr[row + 1]):
@@ -139,7 +136,7 @@ def _row_scatter(ptr, idx, val, row, s, F, w):
             F[i, b] += v * s[b]
 
 
-@njit(cache=True, fastmath=FASTMATH)  # the paper law's only (no inlined twin)
+@njit(cache=True, fastmath=FASTMATH)
 def _contract(pairs, ents, ew, t, A, a0, C, c0, F, outer, w):
     """F[i, :w] -= sum_(j,k) T[i, j, k] A[a0 + j, :w] C[c0 + k, :w] for tensor t of the pool
     (:func:`pack_tensors`; entries pair-major, so each pair's product is formed once, in the
@@ -161,7 +158,7 @@ def _contract(pairs, ents, ew, t, A, a0, C, c0, F, outer, w):
     _contract_entries(pairs, ents, ew, t, A, a0, C, c0, F, outer, w)
 
 
-@_sparse_helper
+@njit(cache=True, fastmath=FASTMATH)
 def _contract_entries(pairs, ents, ew, t, A, a0, C, c0, F, outer, w):
     """:func:`_contract` entry by entry, pair-major (its wide-tile form; ``outer`` (>= w)): the
     order of the operations on a string does not depend on w."""
@@ -182,11 +179,11 @@ def _contract_entries(pairs, ents, ew, t, A, a0, C, c0, F, outer, w):
             e += 1
 
 
-_csc_add_inline = _INLINE_TWINS["_csc_add"]
-_row_dot_inline = _INLINE_TWINS["_row_dot"]
-_row_dot_one_inline = _INLINE_TWINS["_row_dot_one"]
-_row_scatter_inline = _INLINE_TWINS["_row_scatter"]
-_contract_entries_inline = _INLINE_TWINS["_contract_entries"]
+_csc_add_inline = _inline_twin(_csc_add)
+_row_dot_inline = _inline_twin(_row_dot)
+_row_dot_one_inline = _inline_twin(_row_dot_one)
+_row_scatter_inline = _inline_twin(_row_scatter)
+_contract_entries_inline = _inline_twin(_contract_entries)
 
 
 # ----------------------------------------------------------------- one tile
