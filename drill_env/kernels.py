@@ -390,115 +390,129 @@ def _tile_record(X, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, va
             alive[b] = False
 
 
-@njit(cache=True, fastmath=FASTMATH)
-def _run_tile(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, t0, nb,
-              n_steps, record_every, rec_signals, rec_modal,
-              lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc, fl):
-    """Advance rows[t0:t0 + nb] as one tile of ``width`` (a compile-time constant: the tile
-    loops are compiled once per width; nb <= width, a short tile is padded with copies of its
-    last string).  Returns the number of useful records written."""
-    w = literally(width)
-    m = lam.shape[0]
-    q0 = np.int64(0)  # int64 offset (see _tile_forces)
-    m2 = 2 * m
-    Xt = np.empty((m2, w))
-    A = np.empty((m2, w))
-    U0 = np.empty((m, w))
-    U1 = np.empty((m, w))
-    rhs = np.empty((m, w))
-    n_pairs_max = 1
-    for t in range(3):
-        n_pairs_max = max(n_pairs_max, pairs[t + 1, 0] - pairs[t, 0])
-    outer = np.empty(n_pairs_max if w == 1 else w)
-    s1 = np.empty(w)
-    s2 = np.empty(w)
-    s3 = np.empty(w)
-    s4 = np.empty(w)
-    s5 = np.empty(w)
-    motor = np.empty(w)
-    top = np.empty(w)
-    lat_v = np.empty(w)
-    lat_w = np.empty(w)
-    lat2 = np.empty(w)
-    lat_x = np.empty((6, w))  # scratch of the lateral signals (_tile_record)
-    sct = np.empty((N_SCALARS, w))
-    fr = np.empty(w)
-    ig = np.empty(w)
-    wa = np.empty(w)
-    sp = np.empty(w)
-    ws = np.empty(w)
-    tq = np.empty(w)
-    alive = np.ones(w, dtype=np.bool_)
-    dead_at = np.zeros(w, dtype=np.int64)
-    for b in range(w):
-        r = rows[t0 + min(b, nb - 1)]
-        for i in range(m2):
-            Xt[i, b] = X[r, i]
-        for k in range(N_SCALARS):
-            sct[k, b] = sc[r, k]
-        fr[b] = frame[r]
-        ig[b] = integ[r]
-        wa[b] = wob_app[r]
-        sp[b] = speed_set[r]
-        ws[b] = wob_set[r]
-        tq[b] = torque_cmd[r]
-    n_rec_max = rec_signals.shape[0]
-    k_rec = np.int64(0)  # int64 from the start: a literal 0 would compile the record function twice
-    # sub-cycling: every requested step is fl[F_SUBSTEPS] integrator steps of S_DT
-    n_sub = fl[F_SUBSTEPS]
-    n_total = n_steps * n_sub
-    every = record_every * n_sub
-    for step in range(n_total + 1):
-        if every > 0 and step % every == 0 and k_rec < n_rec_max:
-            _tile_record(Xt, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, val, row0, clearance,
-                         fl, rec_signals, k_rec, rows, t0, rec_modal, alive, s1, s2, s3, s4, s5, lat_v, lat_w, lat2,
-                         lat_x)
-            k_rec += 1
-            for b in range(nb):
-                if not alive[b] and dead_at[b] == 0:
-                    dead_at[b] = k_rec
-        if step == n_total:
-            break
-        _tile_forces(Xt, w, 0.0, fr, ig, wa, sp, tq, torque_mode, sct, lam, ptr, idx, val, row0,
-                     pairs, ents, ew, clearance, radius, const_force, fl, U0, rhs, outer, s1, s2, s3, motor, top)
-        # a = E x + F1 n(x)
-        for j in range(m2):
-            for b in range(w):
-                A[j, b] = 0.0
-        _csc_add(ptr, idx, val, row0[M_E], m2, Xt, q0, A, q0, 1.0, w)
-        _csc_add(ptr, idx, val, row0[M_F1], m, U0, q0, A, q0, 1.0, w)
-        # the drive's integrator advances with the step-start speed error (explicit)
+def _tile_runner(width):
+    """The tile loop compiled for one tile ``width``: a dispatcher per width (the closure's
+    ``width`` is a compile-time constant to Numba, passed on to the tile functions as the
+    literal their ``literally`` asks for).  Python can call it directly: a ``literally``
+    argument of its own would go through Numba's compile path at every call from Python
+    (4.7 ms), and a compiled entry point that supplied the literal (as ``etd2_run_one``
+    did) made LLVM optimise and emit the whole chain once more (2 s of a cold start)."""
+
+    @njit(cache=True, fastmath=FASTMATH)
+    def _run_tile(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, t0, nb,
+                  n_steps, record_every, rec_signals, rec_modal,
+                  lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc, fl):
+        """Advance rows[t0:t0 + nb] as one tile of ``width`` strings (nb <= width, a short
+        tile is padded with copies of its last string).  Returns the number of useful
+        records written."""
+        w = width
+        m = lam.shape[0]
+        q0 = np.int64(0)  # int64 offset (see _tile_forces)
+        m2 = 2 * m
+        Xt = np.empty((m2, w))
+        A = np.empty((m2, w))
+        U0 = np.empty((m, w))
+        U1 = np.empty((m, w))
+        rhs = np.empty((m, w))
+        n_pairs_max = 1
+        for t in range(3):
+            n_pairs_max = max(n_pairs_max, pairs[t + 1, 0] - pairs[t, 0])
+        outer = np.empty(n_pairs_max if w == 1 else w)
+        s1 = np.empty(w)
+        s2 = np.empty(w)
+        s3 = np.empty(w)
+        s4 = np.empty(w)
+        s5 = np.empty(w)
+        motor = np.empty(w)
+        top = np.empty(w)
+        lat_v = np.empty(w)
+        lat_w = np.empty(w)
+        lat2 = np.empty(w)
+        lat_x = np.empty((6, w))  # scratch of the lateral signals (_tile_record)
+        sct = np.empty((N_SCALARS, w))
+        fr = np.empty(w)
+        ig = np.empty(w)
+        wa = np.empty(w)
+        sp = np.empty(w)
+        ws = np.empty(w)
+        tq = np.empty(w)
+        alive = np.ones(w, dtype=np.bool_)
+        dead_at = np.zeros(w, dtype=np.int64)
         for b in range(w):
-            s4[b] = integrator_rate_law(top[b], sp[b], motor[b], sct[S_TMAX, b]) * sct[S_DT, b] \
-                if fl[F_TOP_DRIVE] else 0.0
-        _tile_forces(A, w, 1.0, fr, ig, wa, sp, tq, torque_mode, sct, lam, ptr, idx, val, row0,
-                     pairs, ents, ew, clearance, radius, const_force, fl, U1, rhs, outer, s1, s2, s3, motor, top)
-        # x+ = a + F2 (n(a) - n(x)) / dt
-        for i in range(m):
+            r = rows[t0 + min(b, nb - 1)]
+            for i in range(m2):
+                Xt[i, b] = X[r, i]
+            for k in range(N_SCALARS):
+                sct[k, b] = sc[r, k]
+            fr[b] = frame[r]
+            ig[b] = integ[r]
+            wa[b] = wob_app[r]
+            sp[b] = speed_set[r]
+            ws[b] = wob_set[r]
+            tq[b] = torque_cmd[r]
+        n_rec_max = rec_signals.shape[0]
+        k_rec = np.int64(0)  # int64 from the start: a literal 0 would compile the record function twice
+        # sub-cycling: every requested step is fl[F_SUBSTEPS] integrator steps of S_DT
+        n_sub = fl[F_SUBSTEPS]
+        n_total = n_steps * n_sub
+        every = record_every * n_sub
+        for step in range(n_total + 1):
+            if every > 0 and step % every == 0 and k_rec < n_rec_max:
+                _tile_record(Xt, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, val, row0, clearance,
+                             fl, rec_signals, k_rec, rows, t0, rec_modal, alive, s1, s2, s3, s4, s5, lat_v, lat_w, lat2,
+                             lat_x)
+                k_rec += 1
+                for b in range(nb):
+                    if not alive[b] and dead_at[b] == 0:
+                        dead_at[b] = k_rec
+            if step == n_total:
+                break
+            _tile_forces(Xt, w, 0.0, fr, ig, wa, sp, tq, torque_mode, sct, lam, ptr, idx, val, row0,
+                         pairs, ents, ew, clearance, radius, const_force, fl, U0, rhs, outer, s1, s2, s3, motor, top)
+            # a = E x + F1 n(x)
+            for j in range(m2):
+                for b in range(w):
+                    A[j, b] = 0.0
+            _csc_add(ptr, idx, val, row0[M_E], m2, Xt, q0, A, q0, 1.0, w)
+            _csc_add(ptr, idx, val, row0[M_F1], m, U0, q0, A, q0, 1.0, w)
+            # the drive's integrator advances with the step-start speed error (explicit)
             for b in range(w):
-                U1[i, b] -= U0[i, b]
-        for j in range(m2):
+                s4[b] = integrator_rate_law(top[b], sp[b], motor[b], sct[S_TMAX, b]) * sct[S_DT, b] \
+                    if fl[F_TOP_DRIVE] else 0.0
+            _tile_forces(A, w, 1.0, fr, ig, wa, sp, tq, torque_mode, sct, lam, ptr, idx, val, row0,
+                         pairs, ents, ew, clearance, radius, const_force, fl, U1, rhs, outer, s1, s2, s3, motor, top)
+            # x+ = a + F2 (n(a) - n(x)) / dt
+            for i in range(m):
+                for b in range(w):
+                    U1[i, b] -= U0[i, b]
+            for j in range(m2):
+                for b in range(w):
+                    Xt[j, b] = A[j, b]
+            _csc_add(ptr, idx, val, row0[M_F2DT], m, U1, q0, Xt, q0, 1.0, w)
             for b in range(w):
-                Xt[j, b] = A[j, b]
-        _csc_add(ptr, idx, val, row0[M_F2DT], m, U1, q0, Xt, q0, 1.0, w)
-        for b in range(w):
-            dt = sct[S_DT, b]
-            ig[b] += s4[b]
-            if wa[b] != ws[b]:
-                wa[b] = drawworks_step_law(wa[b], ws[b], sct[S_DW_TAU, b], sct[S_DW_RATE, b], dt)
-            fr[b] += sct[S_OMEGA, b] * dt
-    written = 0
-    for b in range(nb):
-        r = rows[t0 + b]
-        for i in range(m2):
-            X[r, i] = Xt[i, b]
-        frame[r] = fr[b]
-        integ[r] = ig[b]
-        wob_app[r] = wa[b]
-        useful = dead_at[b] if dead_at[b] > 0 else k_rec
-        if useful > written:
-            written = useful
-    return written
+                dt = sct[S_DT, b]
+                ig[b] += s4[b]
+                if wa[b] != ws[b]:
+                    wa[b] = drawworks_step_law(wa[b], ws[b], sct[S_DW_TAU, b], sct[S_DW_RATE, b], dt)
+                fr[b] += sct[S_OMEGA, b] * dt
+        written = 0
+        for b in range(nb):
+            r = rows[t0 + b]
+            for i in range(m2):
+                X[r, i] = Xt[i, b]
+            frame[r] = fr[b]
+            integ[r] = ig[b]
+            wob_app[r] = wa[b]
+            useful = dead_at[b] if dead_at[b] > 0 else k_rec
+            if useful > written:
+                written = useful
+        return written
+
+    return _run_tile
+
+
+_run_tile_one = _tile_runner(1)
+_run_tile_wide = _tile_runner(WIDE)
 
 
 # ----------------------------------------------------------------- RGD drag bit
@@ -917,12 +931,12 @@ def _run_one_tile(tile, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd
                   radius, const_force, sc, fl):
     t0, nb, width = tile[0], tile[1], tile[2]
     if width == WIDE:
-        return _run_tile(WIDE, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, t0, nb,
+        return _run_tile_wide(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, t0, nb,
+                              n_steps, record_every, rec_signals, rec_modal,
+                              lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc, fl)
+    return _run_tile_one(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, t0, nb,
                          n_steps, record_every, rec_signals, rec_modal,
                          lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc, fl)
-    return _run_tile(1, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, t0, nb,
-                     n_steps, record_every, rec_signals, rec_modal,
-                     lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc, fl)
 
 
 @njit(cache=True, fastmath=False)
@@ -952,17 +966,17 @@ def etd2_run(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mo
     return written
 
 
-@njit(cache=True, fastmath=False)
 def etd2_run_one(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, n_steps, record_every,
                  rec_signals, rec_modal, lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc,
                  fl):
     """:func:`etd2_run` for one row (``rows`` of length 1): only the tile of one is compiled,
-    which keeps a single env's first use short."""
-    # t0, nb as int64 (not the literals 0, 1): the tile of one is then the same specialisation as
-    # the vector env's lone tiles (_run_one_tile), compiled once for both
-    return _run_tile(1, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, np.int64(0),
-                     np.int64(1), n_steps, record_every, rec_signals, rec_modal,
-                     lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc, fl)
+    which keeps a single env's first use short.  A Python function: it calls the tile of one
+    (a compiled dispatcher) itself, so that no compiled level of its own re-optimises the
+    chain.  Its start and size (the ints 0 and 1: int64, as the vector env's lone tiles pass
+    them) make it the same specialisation as the vector env's tiles of one."""
+    return _run_tile_one(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, 0, 1, n_steps,
+                         record_every, rec_signals, rec_modal, lam, ptr, idx, val, row0, pairs, ents, ew, clearance,
+                         radius, const_force, sc, fl)
 
 
 @njit(cache=True, parallel=True, fastmath=False)

@@ -271,7 +271,7 @@ def test_package_source_digest_follows_every_source_file(tmp_path):
 def test_drill_env_kernels_carry_the_package_digest():
     from drill_env import kernels
 
-    stamp = kernels.etd2_run_one._cache._cache_file._source_stamp
+    stamp = kernels._run_tile_one._cache._cache_file._source_stamp
     assert isinstance(stamp, tuple) and stamp[1] == nc.package_source_digest()
 
 
@@ -335,5 +335,5 @@ def test_keyed_saves_never_point_one_signature_at_anothers_code(tmp_path):
 def test_drill_env_kernels_save_with_keyed_names():
     from drill_env import kernels
 
-    cache_file = kernels.etd2_run_one._cache._cache_file
+    cache_file = kernels._run_tile_one._cache._cache_file
     assert cache_file.save.__func__ is nc.keyed_save

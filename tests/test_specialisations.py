@@ -51,8 +51,9 @@ PROBE = textwrap.dedent("""
 """)
 
 # tile functions: (name, index of the tile-width argument)
+# (the tile loops themselves, _run_tile_one and _run_tile_wide, take their width from their
+# closure: no literal argument, one specialisation each, as for the entry points below)
 TILE_FUNCTIONS = {
-    "drill_env.kernels._run_tile": 0,
     "drill_env.kernels._tile_forces": 1,
     "drill_env.kernels._tile_record": 1,
     "drill_env.kernels._run_tile_rgd": 0,
@@ -93,7 +94,8 @@ def _check(sigs, cold: bool):
         if name not in TILE_FUNCTIONS:
             assert len(entries) == 1, f"{name}: {len(entries)} specialisations: {entries}"
     if cold:
-        assert len(sigs["drill_env.kernels._run_tile"]) == 2  # the probe's vector env used both widths
+        # the probe's vector env used both widths
+        assert {"drill_env.kernels._run_tile_one", "drill_env.kernels._run_tile_wide"} <= set(sigs)
 
 
 def test_each_entry_point_is_compiled_once():

@@ -270,7 +270,10 @@ class StickSlipBatch:
                            rgd)
 
     def _post(self, rows, first, count, is_reset):
-        fn = post.post_process_parallel if rows.shape[0] >= PARALLEL_MIN_ROWS else post.post_process
+        if rows.shape[0] == 1:  # one row (the single env): its function straight, no compiled loop around it
+            fn, rows = post.post_row, rows[0]
+        else:
+            fn = post.post_process_parallel if rows.shape[0] >= PARALLEL_MIN_ROWS else post.post_process
         fn(rows, self.rec, self._post_rgd, first, count, is_reset, self.a_clip, self.prev_action, self.hist,
            self.hist_pos, self.hist_count, self.stats, self.last, self.start_signals, self.speed_set, self.wob_set,
            self.torque_cmd, self.hook0, self.steps, self.pp, self.noise, self.noise_pos, self.target_speed,

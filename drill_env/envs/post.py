@@ -109,10 +109,13 @@ def _extremes(x, n):
 
 
 @njit(cache=True, fastmath=False)
-def _post_row(b, rec, rec_rgd, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats,
-              last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed,
-              target_wob, wob_limit, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high,
-              reward, terminated, info):
+def post_row(b, rec, rec_rgd, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats,
+             last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed,
+             target_wob, wob_limit, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high,
+             reward, terminated, info):
+    """:func:`post_process` of the one row ``b`` (int64).  A batch of one (the single env) calls
+    it directly: a compiled loop around it would have LLVM optimise and emit its code once
+    more (1.5 s of a single env's cold start)."""
     n_hist = hist.shape[2]
     # ------------------------------------------------ samples of this step
     finite = True
@@ -426,10 +429,10 @@ def post_process(rows, rec, rec_rgd, first, count, is_reset, a_clip, prev_action
     samples rec[first:first + count, row]) or a reset (is_reset True: the one sample
     rec[first, row]); everything per row is updated in place (see the module docstring)."""
     for r in range(rows.shape[0]):
-        _post_row(rows[r], rec, rec_rgd, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count,
-                  stats, last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos,
-                  target_speed, target_wob, wob_limit, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs,
-                  obs_low, obs_high, reward, terminated, info)
+        post_row(rows[r], rec, rec_rgd, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count,
+                 stats, last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos,
+                 target_speed, target_wob, wob_limit, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs,
+                 obs_low, obs_high, reward, terminated, info)
 
 
 @njit(cache=True, parallel=True, fastmath=False)
@@ -439,7 +442,7 @@ def post_process_parallel(rows, rec, rec_rgd, first, count, is_reset, a_clip, pr
                           tel_value, tel_sent, obs, obs_low, obs_high, reward, terminated, info):
     """:func:`post_process` with the rows spread over Numba's threads (same results)."""
     for r in prange(rows.shape[0]):
-        _post_row(rows[r], rec, rec_rgd, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count,
-                  stats, last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos,
-                  target_speed, target_wob, wob_limit, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs,
-                  obs_low, obs_high, reward, terminated, info)
+        post_row(rows[r], rec, rec_rgd, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count,
+                 stats, last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos,
+                 target_speed, target_wob, wob_limit, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs,
+                 obs_low, obs_high, reward, terminated, info)
