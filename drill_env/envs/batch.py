@@ -37,6 +37,7 @@ from ..config import DrillStringConfig
 from ..dynamics import SimulationOptions, StringDynamics
 from numba.typed import List
 
+from .. import _compile_ahead
 from ..buckling import critical_wob_n
 from ..drag_bit import history_size
 from ..kernels import N_RGD_SCALARS, N_RGD_SIGNALS, N_SCALARS, N_SIGNALS, S_MU, etd2_run_groups, group_tiles
@@ -269,16 +270,22 @@ class StickSlipBatch:
                            self.torque_cmd, mode_code, rows, n_steps, record_every, rec, self._no_modal, self.scalars,
                            rgd)
 
-    def _post(self, rows, first, count, is_reset):
+    def _post_call(self, rows, first, count, is_reset):
+        """(function, arguments) of the post-processing of ``rows``."""
         if rows.shape[0] == 1:  # one row (the single env): its function straight, no compiled loop around it
             fn, rows = post.post_row, rows[0]
         else:
             fn = post.post_process_parallel if rows.shape[0] >= PARALLEL_MIN_ROWS else post.post_process
-        fn(rows, self.rec, self._post_rgd, first, count, is_reset, self.a_clip, self.prev_action, self.hist,
-           self.hist_pos, self.hist_count, self.stats, self.last, self.start_signals, self.speed_set, self.wob_set,
-           self.torque_cmd, self.hook0, self.steps, self.pp, self.noise, self.noise_pos, self.target_speed,
-           self.target_wob, self.wob_limit, self.tel_queue, self.tel_head, self.tel_len, self.tel_value,
-           self.tel_sent, self.obs, self.obs_low, self.obs_high, self.reward, self.terminated, self.info)
+        return fn, (rows, self.rec, self._post_rgd, first, count, is_reset, self.a_clip, self.prev_action, self.hist,
+                    self.hist_pos, self.hist_count, self.stats, self.last, self.start_signals, self.speed_set,
+                    self.wob_set, self.torque_cmd, self.hook0, self.steps, self.pp, self.noise, self.noise_pos,
+                    self.target_speed, self.target_wob, self.wob_limit, self.tel_queue, self.tel_head, self.tel_len,
+                    self.tel_value, self.tel_sent, self.obs, self.obs_low, self.obs_high, self.reward,
+                    self.terminated, self.info)
+
+    def _post(self, rows, first, count, is_reset):
+        fn, args = self._post_call(rows, first, count, is_reset)
+        fn(*args)
 
     def _refill_noise(self, rows, rngs) -> None:
         if self.params.sensor_noise <= 0:
@@ -350,6 +357,9 @@ class StickSlipBatch:
             if p.sensor_noise > 0:
                 self.noise[r] = rng.standard_normal((self.noise.shape[1], 3))
                 self.noise_pos[r] = 0
+        # a cold cache: the post-processing below compiles in a helper process while the kernel
+        # calls compile here (drill_env._compile_ahead; nothing starts when its code is cached)
+        compiling_ahead = _compile_ahead.start(*self._post_call(rows, 0, 1, True))
         # warm-ups: each new reset state computed once (all string models in one parallel kernel
         # call for many rows), cached, and copied to the other rows that asked for it.  Rows
         # of different warm-up lengths advance together in stages: all pending rows to the
@@ -376,6 +386,8 @@ class StickSlipBatch:
         for k in np.unique(self.sim_index[rows]):
             sel = rows[self.sim_index[rows] == k]
             self._advance(self.simulators[k], sel, 0, 1, self.rec, self.mode_code)
+        if compiling_ahead is not None:
+            compiling_ahead.wait()
         self._post(rows, 0, 1, True)
         return scenarios
 
