@@ -182,7 +182,7 @@ def configure(package_dir: Path | str = PACKAGE_DIR, environ=None) -> CacheChoic
         warnings.warn(
             f"drill_env: no writable folder for Numba's cache (package folder, "
             f"{numba_user_cache_dir(environ)}, temporary folder); the kernels are compiled without a "
-            f"cache in every new process (30-75 s of CPU for a single env; set {CACHE_ENV_VAR} to a writable folder)",
+            f"cache in every new process (20-50 s for a single env; set {CACHE_ENV_VAR} to a writable folder)",
             NumbaCacheWarning, stacklevel=2,
         )
     if choice.source != "none":
@@ -309,7 +309,8 @@ def restore_caching() -> None:
 
 _notice_installed = False
 COMPILE_NOTICE = ("drill_env: compiling the numerical kernels (first use after installing or changing the "
-                  "package; about 30-75 s of CPU for a single env, 2-4 minutes for a vector env, depending on the machine; then cached)")
+                  "package; about 20-50 s for a single env, 2-4 minutes for a vector env, depending on the "
+                  "machine; then cached)")
 
 
 def compile_listener(callback, module_prefix: str = "drill_env"):
