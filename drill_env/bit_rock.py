@@ -51,8 +51,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import vectorize
 
+from ._lazy_ufunc import lazy_vectorize
 from .config import WOB_LAW_CHOICES, BitRockConfig
 
 SECONDS_PER_HOUR = 3600.0
@@ -73,13 +73,13 @@ def rop_reference_wob_n(config: BitRockConfig) -> float:
     return config.mean_wob_n if config.wob_law == "eq18-as-printed" else config.reference_wob_n
 
 
-@vectorize(_F8_3, cache=True)
+@lazy_vectorize(_F8_3)
 def friction_profile(speed_rad_s, alpha1, alpha2):
     """xi(w) = tanh(w) + alpha1 w / (1 + alpha2 w^2) (dimensionless), w in rad/s."""
     return math.tanh(speed_rad_s) + alpha1 * speed_rad_s / (1.0 + alpha2 * speed_rad_s * speed_rad_s)
 
 
-@vectorize(_F8_3, cache=True)
+@lazy_vectorize(_F8_3)
 def friction_profile_slope(speed_rad_s, alpha1, alpha2):
     """d xi / d w (s/rad); negative where the friction weakens with speed."""
     w2 = speed_rad_s * speed_rad_s
@@ -87,13 +87,13 @@ def friction_profile_slope(speed_rad_s, alpha1, alpha2):
     return sech * sech + alpha1 * (1.0 - alpha2 * w2) / (1.0 + alpha2 * w2) ** 2
 
 
-@vectorize(["float64(float64, float64, float64, float64)"], cache=True)
+@lazy_vectorize(["float64(float64, float64, float64, float64)"])
 def eq18_law(bit_angle_rad, mean_wob_n, formation_stiffness_n_m, depth_of_cut_m):
     """Eq. 18 as printed, W0 + k_f x0 (1 - sin phi_bit) (N): the building block of both laws."""
     return mean_wob_n + formation_stiffness_n_m * depth_of_cut_m * (1.0 - math.sin(bit_angle_rad))
 
 
-@vectorize(["float64(float64, float64)"], cache=True)
+@lazy_vectorize(["float64(float64, float64)"])
 def shifted_wob_law(eq18_wob_n, shift_n):
     """eq18_wob - shift, clipped at 0 (N; NaN stays NaN): the default law is eq. 18 shifted
     down by k_f x0, the printed law is eq. 18 with shift 0 (exact: its arithmetic is the old one)."""
@@ -106,7 +106,7 @@ def wob_shift_n(config: BitRockConfig) -> float:
     return 0.0 if config.wob_law == "eq18-as-printed" else config.formation_stiffness_n_m * config.depth_of_cut_m
 
 
-@vectorize(["float64(float64, float64, float64, float64, float64)"], cache=True)
+@lazy_vectorize(["float64(float64, float64, float64, float64, float64)"])
 def wob_law(bit_angle_rad, mean_wob_n, formation_stiffness_n_m, depth_of_cut_m, law_code):
     """WOB (N): max(W0 - k_f x0 sin phi_bit, 0) (law_code 0, "mean-w0") or
     W0 + k_f x0 (1 - sin phi_bit) (law_code 1, "eq18-as-printed").
@@ -118,14 +118,14 @@ def wob_law(bit_angle_rad, mean_wob_n, formation_stiffness_n_m, depth_of_cut_m, 
     return 0.0 if wob < 0.0 else wob
 
 
-@vectorize(["float64(float64, float64, float64, float64, float64, float64)"], cache=True)
+@lazy_vectorize(["float64(float64, float64, float64, float64, float64, float64)"])
 def tob_law(wob_n, bit_speed_rad_s, friction_coefficient, friction_radius_m, alpha1, alpha2):
     """TOB (N m) = mu_k * WOB * R * xi(bit speed)."""
     xi = math.tanh(bit_speed_rad_s) + alpha1 * bit_speed_rad_s / (1.0 + alpha2 * bit_speed_rad_s * bit_speed_rad_s)
     return friction_coefficient * wob_n * friction_radius_m * xi
 
 
-@vectorize(["float64(float64, float64, float64, float64)"], cache=True)
+@lazy_vectorize(["float64(float64, float64, float64, float64)"])
 def rop_law(wob_n, bit_speed_rad_s, depth_of_cut_m, reference_wob_n):
     """ROP (m/s) = x0 WOB / W_ref * max(bit speed, 0) / (2 pi); 0 when W_ref = 0."""
     if reference_wob_n == 0.0:

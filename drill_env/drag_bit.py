@@ -85,8 +85,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, vectorize
+from numba import njit
 
+from ._lazy_ufunc import lazy_vectorize
 from .config import BitRockConfig
 
 # index into a history's meta array
@@ -96,7 +97,7 @@ HISTORY_SPARE = 4
 
 
 # ------------------------------------------------------------------------ the law
-@vectorize(["float64(float64, float64, float64, float64, float64, float64, float64)"], cache=True)
+@lazy_vectorize(["float64(float64, float64, float64, float64, float64, float64, float64)"])
 def rgd_wob_law(depth_m, radius_m, cutting_force_ratio, specific_energy_pa, contact_strength_pa,
                 wearflat_length_m, contact_depth_m):
     """WOB (N) = a zeta eps d+ + a sigma l tanh(d+ / d_f), d the total depth of cut per rev (m)."""
@@ -105,8 +106,7 @@ def rgd_wob_law(depth_m, radius_m, cutting_force_ratio, specific_energy_pa, cont
                        + contact_strength_pa * wearflat_length_m * math.tanh(d / contact_depth_m))
 
 
-@vectorize(["float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)"],
-           cache=True)
+@lazy_vectorize(["float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)"])
 def rgd_tob_law(depth_m, bit_speed_rad_s, radius_m, specific_energy_pa, friction_coefficient, geometry_factor,
                 contact_strength_pa, wearflat_length_m, contact_depth_m, stick_speed_rad_s):
     """TOB (N m) = (a^2 eps d+ / 2 + mu gamma a W_f / 2) tanh(Omega_bit / omega_s)."""
@@ -211,13 +211,13 @@ def autodriller_gain(axial_stiffness_n_m: float, time_constant_s: float) -> floa
     return 1.0 / (tau * k_ax)
 
 
-@vectorize(["float64(float64, float64, float64)"], cache=True)
+@lazy_vectorize(["float64(float64, float64, float64)"])
 def feed_rate_law(feed_integral_m_s, hook_load_deviation_n, gain_m_s_n):
     """dZ/dt (m/s) = v + 2 k_ad H (v the integral state, H the hook-load deviation (N), k_ad)."""
     return feed_integral_m_s + 2.0 * gain_m_s_n * hook_load_deviation_n
 
 
-@vectorize(["float64(float64, float64, float64)"], cache=True)
+@lazy_vectorize(["float64(float64, float64, float64)"])
 def feed_integral_rate_law(hook_load_deviation_n, gain_m_s_n, time_constant_s):
     """dv/dt (m/s^2) = k_ad H / tau_ad."""
     return gain_m_s_n * hook_load_deviation_n / time_constant_s

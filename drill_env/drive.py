@@ -17,13 +17,13 @@ from __future__ import annotations
 
 import math
 
-from numba import vectorize
+from ._lazy_ufunc import lazy_vectorize
 
 SPEED_CONTROL = 0.0
 TORQUE_CONTROL = 1.0
 
 
-@vectorize(["float64(float64, float64, float64, float64, float64, float64, float64, float64, float64)"], cache=True)
+@lazy_vectorize(["float64(float64, float64, float64, float64, float64, float64, float64, float64, float64)"])
 def motor_torque_law(top_speed_rad_s, integrator_rad, speed_set_rad_s, torque_cmd_n_m, torque_mode,
                      kp_n_m_s, ki_n_m, max_torque_n_m, max_speed_rad_s):
     """Motor torque (N m) of the top drive; ``torque_mode`` 0: speed control, 1: torque command.
@@ -41,7 +41,7 @@ def motor_torque_law(top_speed_rad_s, integrator_rad, speed_set_rad_s, torque_cm
     return torque
 
 
-@vectorize(["float64(float64, float64, float64, float64)"], cache=True)
+@lazy_vectorize(["float64(float64, float64, float64, float64)"])
 def integrator_rate_law(top_speed_rad_s, speed_set_rad_s, motor_torque_n_m, max_torque_n_m):
     """d z / dt (rad/s): the speed error, 0 while saturated in the error's direction."""
     error = speed_set_rad_s - top_speed_rad_s
@@ -50,7 +50,7 @@ def integrator_rate_law(top_speed_rad_s, speed_set_rad_s, motor_torque_n_m, max_
     return error
 
 
-@vectorize(["float64(float64, float64, float64, float64, float64)"], cache=True)
+@lazy_vectorize(["float64(float64, float64, float64, float64, float64)"])
 def drawworks_step_law(applied_wob_n, wob_set_n, time_constant_s, rate_limit_n_s, dt_s):
     """Applied WOB (N) after a step dt: exact first-order lag, capped at rate_limit * dt."""
     lag = (wob_set_n - applied_wob_n) * (1.0 - math.exp(-dt_s / time_constant_s))
@@ -58,7 +58,7 @@ def drawworks_step_law(applied_wob_n, wob_set_n, time_constant_s, rate_limit_n_s
     return applied_wob_n + min(max(lag, -cap), cap)
 
 
-@vectorize(["float64(float64, float64, float64, float64)"], cache=True)
+@lazy_vectorize(["float64(float64, float64, float64, float64)"])
 def drawworks_rate_law(applied_wob_n, wob_set_n, time_constant_s, rate_limit_n_s):
     """d WOB / dt (N/s) of the lag with its rate limit (for continuous integrators)."""
     rate = (wob_set_n - applied_wob_n) / time_constant_s
