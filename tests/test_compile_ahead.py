@@ -35,15 +35,35 @@ SCRIPT = textwrap.dedent("""
     print("RESULT" + json.dumps(out))
 """)
 
+# CompileAhead: the helper starts only once something else compiles inside the block
+WATCH = textwrap.dedent("""
+    import json, os, sys
+    sys.path.insert(0, sys.argv[1])
+    from drill_env import _compile_ahead
+    from ahead_pkg.kern import other, twice
 
-def _run(tmp_path, mode, extra_env=None):
+    with _compile_ahead.CompileAhead(twice, (2.0,), watch_prefix="ahead_pkg") as idle:
+        pass  # nothing compiles here: no helper (its imports would only add to the wait)
+    out = {"idle_started": idle.pending is not None}
+    with _compile_ahead.CompileAhead(twice, (2.0,), watch_prefix="ahead_pkg") as busy:
+        other(1.0)  # compiles here: the helper starts
+    out["busy_started"] = busy.pending is not None
+    out["helper_ok"] = busy.wait()
+    out["value"] = twice(2.0)
+    out["hits"] = sum(twice.stats.cache_hits.values())
+    print("RESULT" + json.dumps(out))
+""")
+
+
+def _run(tmp_path, mode, extra_env=None, script=SCRIPT):
     pkg = tmp_path / "ahead_pkg"
     pkg.mkdir(exist_ok=True)
     (pkg / "__init__.py").write_text("")
-    (pkg / "kern.py").write_text("from numba import njit\n\n\n@njit(cache=True)\ndef twice(x):\n    return 2.0 * x\n")
+    (pkg / "kern.py").write_text("from numba import njit\n\n\n@njit(cache=True)\ndef twice(x):\n    return 2.0 * x\n"
+                                 "\n\n@njit(cache=True)\ndef other(x):\n    return x + 1.0\n")
     env = {k: v for k, v in os.environ.items() if k != _compile_ahead.ENV_VAR}
     env.update(NUMBA_CACHE_DIR=str(tmp_path / f"cache-{mode}"), **(extra_env or {}))
-    proc = subprocess.run([sys.executable, "-c", SCRIPT, str(tmp_path), mode], capture_output=True, text=True,
+    proc = subprocess.run([sys.executable, "-c", script, str(tmp_path), mode], capture_output=True, text=True,
                           env=env, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     line = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT")][-1]
@@ -69,6 +89,12 @@ def test_a_failed_helper_costs_only_time(tmp_path):
     assert out["value"] == 4.0 and out["misses"] == 1  # compiled here instead
 
 
+@needs_two_cpus
+def test_the_helper_starts_only_when_something_else_compiles(tmp_path):
+    out = _run(tmp_path, "watch", script=WATCH)
+    assert out == {"idle_started": False, "busy_started": True, "helper_ok": True, "value": 4.0, "hits": 1}
+
+
 def test_turned_off_nothing_starts(tmp_path):
     out = _run(tmp_path, "off", {_compile_ahead.ENV_VAR: "0"})
     assert not out["started"] and out["value"] == 4.0 and out["misses"] == 1
@@ -77,7 +103,8 @@ def test_turned_off_nothing_starts(tmp_path):
 def test_the_helper_imports_what_this_process_imports(monkeypatch):
     monkeypatch.setattr(sys, "path", ["/somewhere/first", "", "/site"])
     env = _compile_ahead.helper_environment({"PYTHONPATH": "/extra" + os.pathsep + "/site", "X": "1"})
-    assert env["PYTHONPATH"].split(os.pathsep) == ["/somewhere/first", "/site", "/extra"] and env["X"] == "1"
+    assert env["PYTHONPATH"].split(os.pathsep) == ["/somewhere/first", os.getcwd(), "/site", "/extra"]
+    assert env["X"] == "1"
 
 
 def test_enabled_reads_the_switch_and_the_cpus(monkeypatch):
@@ -142,3 +169,13 @@ def test_a_cold_single_env_loads_its_post_processing_from_the_helper(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     out = json.loads([ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT")][-1][len("RESULT"):])
     assert out == {"post_hits": 1, "post_misses": 0, "tile_misses": 1}
+
+
+def test_the_helper_refuses_another_drill_env():
+    """A helper that imported another drill_env than its parent's (a copy in the working
+    directory, say) compiles nothing: its cache entries would never be the parent's."""
+    import io
+    import pickle
+
+    payload = pickle.dumps(("drill_env.envs.post", "post_row", (), "/elsewhere/drill_env/__init__.py"))
+    assert _compile_ahead.main(io.BytesIO(payload)) == _compile_ahead.DIFFERENT_PACKAGE

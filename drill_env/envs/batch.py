@@ -123,6 +123,7 @@ class StickSlipBatch:
         self.simulators: list[ReducedOrderSimulator] = []
         self._groups: list[tuple[ReducedOrderSimulator, np.ndarray]] = []
         self._all_models = None
+        self._post_ready: set[str] = set()  # names of the post-processing functions this batch has run
         # RGD drag bit (bit_law="rgd"): per-row feed [Z, v], bottom-hole ring, RGD scalars and
         # records (the rgd kernels run one call per string model: no grouped call)
         self.rgd = p.config.bit.bit_law == "rgd"
@@ -357,38 +358,41 @@ class StickSlipBatch:
             if p.sensor_noise > 0:
                 self.noise[r] = rng.standard_normal((self.noise.shape[1], 3))
                 self.noise_pos[r] = 0
-        # a cold cache: the post-processing below compiles in a helper process while the kernel
-        # calls compile here (drill_env._compile_ahead; nothing starts when its code is cached)
-        compiling_ahead = _compile_ahead.start(*self._post_call(rows, 0, 1, True))
-        # warm-ups: each new reset state computed once (all string models in one parallel kernel
-        # call for many rows), cached, and copied to the other rows that asked for it.  Rows
-        # of different warm-up lengths advance together in stages: all pending rows to the
-        # shortest length, the rest on to the next, and so on (few calls, wide tiles)
-        entries = [(warm, k, key, todo) for key, (warm, k, todo) in pending.items()]
-        done = 0
-        for level in sorted({warm for warm, _, _, _ in entries if warm > 0}):
-            active: dict = {}
-            for warm, k, _, todo in entries:
-                if warm >= level:
-                    active.setdefault(k, []).append(todo[0])
-            self._warm_up({k: np.array(r, dtype=np.int64) for k, r in active.items()}, level - done)
-            done = level
-        by_model: dict = {}
-        for _, k, key, todo in entries:
-            by_model.setdefault(k, []).append((key, todo))
-        for k, items in by_model.items():
-            self._cache_reset_states(self.simulators[k], items)
-        if regroup:
-            self._drop_unused_models()  # after the warm-ups (their indices); the records below use the new ones
-        if regroup or not self._groups:
-            self._rebuild_groups()
-        # the first record of each new episode, then its observation and info
-        for k in np.unique(self.sim_index[rows]):
-            sel = rows[self.sim_index[rows] == k]
-            self._advance(self.simulators[k], sel, 0, 1, self.rec, self.mode_code)
-        if compiling_ahead is not None:
-            compiling_ahead.wait()
-        self._post(rows, 0, 1, True)
+        # a cold cache: the post-processing below compiles in a helper process once the kernel
+        # calls start compiling here (drill_env._compile_ahead; nothing starts when its code is
+        # cached or nothing else compiles; not looked up again once this batch has run it)
+        post_fn, post_args = self._post_call(rows, 0, 1, True)
+        ahead = _compile_ahead.CompileAhead(post_fn, post_args, look=post_fn.__name__ not in self._post_ready)
+        with ahead:
+            # warm-ups: each new reset state computed once (all string models in one parallel kernel
+            # call for many rows), cached, and copied to the other rows that asked for it.  Rows
+            # of different warm-up lengths advance together in stages: all pending rows to the
+            # shortest length, the rest on to the next, and so on (few calls, wide tiles)
+            entries = [(warm, k, key, todo) for key, (warm, k, todo) in pending.items()]
+            done = 0
+            for level in sorted({warm for warm, _, _, _ in entries if warm > 0}):
+                active: dict = {}
+                for warm, k, _, todo in entries:
+                    if warm >= level:
+                        active.setdefault(k, []).append(todo[0])
+                self._warm_up({k: np.array(r, dtype=np.int64) for k, r in active.items()}, level - done)
+                done = level
+            by_model: dict = {}
+            for _, k, key, todo in entries:
+                by_model.setdefault(k, []).append((key, todo))
+            for k, items in by_model.items():
+                self._cache_reset_states(self.simulators[k], items)
+            if regroup:
+                self._drop_unused_models()  # after the warm-ups (their indices); the records below use the new ones
+            if regroup or not self._groups:
+                self._rebuild_groups()
+            # the first record of each new episode, then its observation and info
+            for k in np.unique(self.sim_index[rows]):
+                sel = rows[self.sim_index[rows] == k]
+                self._advance(self.simulators[k], sel, 0, 1, self.rec, self.mode_code)
+        ahead.wait()
+        self._post(rows, 0, 1, True)  # (the arguments again: the rebuilds above may have replaced arrays)
+        self._post_ready.add(post_fn.__name__)
         return scenarios
 
     def _write_start_signals(self, r, speed0, wob0) -> None:
@@ -426,6 +430,7 @@ class StickSlipBatch:
 
     def __setstate__(self, state):
         self.__dict__.update(state)
+        self.__dict__.setdefault("_post_ready", set())  # (a batch pickled before it existed)
         if self.simulators:
             self._rebuild_groups()
 
