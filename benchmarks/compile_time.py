@@ -17,11 +17,13 @@ cache).  The cases:
   order).
 
 Reported per run: wall time and CPU time (user + system of the child process, all its
-threads) of the whole process, imports included; for the env cases also the time of the
-import, of ``make``/``reset``/``step`` alone, and the number of compiled specialisations
-of the kernels (:func:`kernel_signature_counts`).  With ``--breakdown`` the cold run also
-lists the functions whose compilation took longest (CPU seconds, exclusive of the
-functions they compile in turn).  The machine's load matters (CPU time is the steadier figure): repeat
+threads, and of the helper process it may start to compile the post-processing ahead,
+:mod:`drill_env._compile_ahead`) of the whole process, imports included; for the env cases
+also the time of the import, of ``make``/``reset``/``step`` alone, and the number of
+compiled specialisations of the kernels (:func:`kernel_signature_counts`).  With
+``--breakdown`` the cold run also lists the functions whose compilation took longest (CPU
+seconds, exclusive of the functions they compile in turn; only the env's own process: run
+with ``DRILL_ENV_COMPILE_AHEAD=0`` to have the post-processing listed too).  The machine's load matters (CPU time is the steadier figure): repeat
 with ``--repeats`` and compare medians.
 """
 
