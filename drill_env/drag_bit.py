@@ -116,7 +116,7 @@ def rgd_tob_law(depth_m, bit_speed_rad_s, radius_m, specific_energy_pa, friction
         * math.tanh(bit_speed_rad_s / stick_speed_rad_s)
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, no_cfunc_wrapper=True, fastmath=False)
 def depth_for_wob_law(wob_n, radius_m, cutting_force_ratio, specific_energy_pa, contact_strength_pa,
                       wearflat_length_m, contact_depth_m):
     """Depth of cut per rev d0 (m) with WOB(d0) = wob_n (0 for wob_n <= 0).
@@ -237,7 +237,7 @@ def new_history(history_cells: int, batch: int | None = None):
     return np.zeros(shape), np.zeros(shape), np.zeros(meta_shape, dtype=np.int64)
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, no_cfunc_wrapper=True, fastmath=False)
 def history_initialise(psi, surface, meta, bit_angle_rad, bit_position_m, depth_m, blade_interval_rad, cell_rad):
     """Fill the ring with the steady helix of depth ``depth_m`` (m/rev) ending at the bit:
     psi_k = phi0 - (L - 1 - k) c, s_k = U_b0 - (phi0 - psi_k) d0 / (2 pi); Phi = phi0."""
@@ -293,7 +293,7 @@ def _ring_value(psi, surface, L, start, count, lo, hi, angle_rad):
                     psi[ja], surface[ja], has_after)
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, no_cfunc_wrapper=True, fastmath=False)
 def history_interpolate(psi, surface, meta, angle_rad):
     """Surface s (m) at history angle ``angle_rad``: cubic Hermite interpolation with Catmull-Rom
     slopes (chord slopes at the ring's ends), clamped outside the samples."""
@@ -321,7 +321,7 @@ def history_interpolate(psi, surface, meta, angle_rad):
     return _ring_value(psi, surface, L, start, count, lo, hi, angle_rad)
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, no_cfunc_wrapper=True, fastmath=False)
 def history_lookup_angle(psi, meta, bit_angle_rad, blade_interval_rad, cell_rad):
     """History angle psi (rad) of the latest cut under the blade at bit angle phi (module docstring)."""
     return _lookup_angle(psi[meta[0]], bit_angle_rad, blade_interval_rad, cell_rad)
@@ -335,21 +335,21 @@ def _lookup_angle(phi_max, bit_angle_rad, blade_interval_rad, cell_rad):
     return phi_max - ((phi_max - bit_angle_rad) % blade_interval_rad)
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, no_cfunc_wrapper=True, fastmath=False)
 def history_surface(psi, surface, meta, bit_angle_rad, blade_interval_rad, cell_rad):
     """Bottom-hole surface S (m, downward positive) under the blade at bit angle phi (rad)."""
     return history_interpolate(psi, surface, meta,
                                history_lookup_angle(psi, meta, bit_angle_rad, blade_interval_rad, cell_rad))
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, no_cfunc_wrapper=True, fastmath=False)
 def history_depth(psi, surface, meta, bit_angle_rad, bit_position_m, blades, blade_interval_rad, cell_rad):
     """Total depth of cut per revolution d = n (U_b - S) (m/rev; negative: the bit is off bottom)."""
     return blades * (bit_position_m - history_surface(psi, surface, meta, bit_angle_rad, blade_interval_rad,
                                                       cell_rad))
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, no_cfunc_wrapper=True, fastmath=False)
 def history_commit(psi, surface, meta, bit_angle_rad, bit_position_m, blade_interval_rad, cell_rad):
     """Commit the bit's state of a completed step: when phi >= Phi + c, push
     (phi, max(U_b, S_new_rock)) and return True (False: nothing committed)."""
@@ -375,7 +375,7 @@ def history_commit(psi, surface, meta, bit_angle_rad, bit_position_m, blade_inte
 # bisection runs a fixed number of rounds, each round one pass over the strings), with the
 # arithmetic of the one-string functions above (_hermite, _lookup_angle): the same values
 # for a string whatever the tile it runs in.  Compiled without fast-math: strict IEEE order.
-@njit(cache=True, fastmath=False)
+@njit(cache=True, no_cfunc_wrapper=True, fastmath=False)
 def history_tile_surface(psi, surface, meta, rows, w, angle_rad, iw, out):
     """out[b] = :func:`history_interpolate` of ring rows[b] at angle_rad[b], b < w; iw (3, >= w)
     int64 scratch.  psi, surface (B, L) float64, meta (B, 2) int64."""
@@ -431,7 +431,7 @@ def history_tile_surface(psi, surface, meta, rows, w, angle_rad, iw, out):
                           lo[b] > 0, psi[r, ja], surface[r, ja], hi[b] < count - 1)
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, no_cfunc_wrapper=True, fastmath=False)
 def history_tile_depth(psi, surface, meta, rows, w, bit_angle_rad, bit_position_m, blades, blade_interval_rad,
                        cell_rad, angle, iw, out):
     """out[b] = :func:`history_depth` of ring rows[b] at bit angle / position [b] (rad, m), b < w;
@@ -444,7 +444,7 @@ def history_tile_depth(psi, surface, meta, rows, w, bit_angle_rad, bit_position_
         out[b] = blades[b] * (bit_position_m[b] - out[b])
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, no_cfunc_wrapper=True, fastmath=False)
 def history_tile_push(psi, surface, meta, rows, w, bit_angle_rad, bit_position_m, cell_rad, s_old):
     """The push of :func:`history_commit` for the rings rows[b], b < w (distinct rows), given the
     new-rock surface s_old[b] (m) at bit angle - beta: when phi >= Phi + c, push (phi,
@@ -465,7 +465,7 @@ def history_tile_push(psi, surface, meta, rows, w, bit_angle_rad, bit_position_m
             meta[r, 1] += 1
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, no_cfunc_wrapper=True, fastmath=False)
 def history_tile_commit(psi, surface, meta, rows, w, bit_angle_rad, bit_position_m, blade_interval_rad, cell_rad,
                         angle, iw, s_old):
     """:func:`history_commit` of the rings rows[b], b < w (distinct rows), at the completed

@@ -30,6 +30,7 @@ import math
 import numpy as np
 from numba import literally, njit, prange
 
+from ._compiled_only import compiled_only
 from .bit_rock import eq18_law, rop_law, shifted_wob_law, tob_law
 from .drag_bit import (feed_integral_rate_law, feed_rate_law, history_commit, history_depth, history_interpolate,
                        history_tile_depth, history_tile_push, history_tile_surface, rgd_tob_law, rgd_wob_law)
@@ -87,7 +88,7 @@ def _inline_twin(helper):
     return njit(cache=True, fastmath=FASTMATH, inline="always")(helper.py_func)
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@compiled_only(cache=True, fastmath=FASTMATH)
 def _csc_add(ptr, idx, val, c0, n_cols, X, x0, Y, y0, sign, w):
     """Y[y0 + i, :w] += sign * sum_k A[i, k] X[x0 + k, :w] for the column-stored pool matrix A
     starting at column c0 (columns outer: consecutive updates hit different rows)."""
@@ -99,7 +100,7 @@ def _csc_add(ptr, idx, val, c0, n_cols, X, x0, Y, y0, sign, w):
                 Y[i, b] += v * X[x0 + k, b]
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@compiled_only(cache=True, fastmath=FASTMATH)
 def _row_dot(ptr, idx, val, row, X, x0, out, w):
     """out[:w] = sum_k A[row, k] X[x0 + k, :w] (one row of a row-stored pool matrix)."""
     if w == 1:
@@ -117,7 +118,7 @@ def _row_dot(ptr, idx, val, row, X, x0, out, w):
             out[b] += v * X[c, b]
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@compiled_only(cache=True, fastmath=FASTMATH)
 def _row_dot_one(ptr, idx, val, row, X, x0, b):
     """sum_k A[row, k] X[x0 + k, b] for one string b."""
     acc = 0.0
@@ -126,7 +127,7 @@ def _row_dot_one(ptr, idx, val, row, X, x0, b):
     return acc
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@compiled_only(cache=True, fastmath=FASTMATH)
 def _row_scatter(ptr, idx, val, row, s, F, w):
     """F[i, :w] += A[row, i] s[:w] (a row of a row-stored pool matrix used as a force column)."""
     for e in range(ptr[row], ptr[row + 1]):
@@ -136,7 +137,7 @@ def _row_scatter(ptr, idx, val, row, s, F, w):
             F[i, b] += v * s[b]
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@compiled_only(cache=True, fastmath=FASTMATH)
 def _contract(pairs, ents, ew, t, A, a0, C, c0, F, outer, w):
     """F[i, :w] -= sum_(j,k) T[i, j, k] A[a0 + j, :w] C[c0 + k, :w] for tensor t of the pool
     (:func:`pack_tensors`; entries pair-major, so each pair's product is formed once, in the
@@ -158,7 +159,7 @@ def _contract(pairs, ents, ew, t, A, a0, C, c0, F, outer, w):
     _contract_entries(pairs, ents, ew, t, A, a0, C, c0, F, outer, w)
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@compiled_only(cache=True, fastmath=FASTMATH)
 def _contract_entries(pairs, ents, ew, t, A, a0, C, c0, F, outer, w):
     """:func:`_contract` entry by entry, pair-major (its wide-tile form; ``outer`` (>= w)): the
     order of the operations on a string does not depend on w."""
@@ -187,7 +188,7 @@ _contract_entries_inline = _inline_twin(_contract_entries)
 
 
 # ----------------------------------------------------------------- one tile
-@njit(cache=True, fastmath=FASTMATH)
+@compiled_only(cache=True, fastmath=FASTMATH)
 def _tile_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, lam, ptr, idx, val, row0,
                  pairs, ents, ew, clearance, radius, const_force, fl, f, rhs, outer, s1, s2, s3, motor, top):
     """Modal force n(X) of a tile of width w into f (m, w); motor torque and top speed into
@@ -281,7 +282,7 @@ def _tile_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, lam, ptr, id
         _contract(pairs, ents, ew, np.int64(T_T), rhs, q0, X, q0, f, outer, w)
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@compiled_only(cache=True, fastmath=FASTMATH)
 def _tile_record(X, w, nb, fr, ig, wa, sp, tq, torque_mode, sct, m, ptr, idx, val, row0, clearance, fl,
                  rec, k_rec, rows, t0, rec_modal, alive, s1, s2, s3, s4, s5, lat_v, lat_w, lat2, lat_x):
     """Write the signals of the tile's nb real strings into rec[k_rec, row]; mark non-finite
@@ -398,7 +399,11 @@ def _tile_runner(width):
     (4.7 ms), and a compiled entry point that supplied the literal (as ``etd2_run_one``
     did) made LLVM optimise and emit the whole chain once more (2 s of a cold start)."""
 
-    @njit(cache=True, fastmath=FASTMATH)
+    # the tile of one is called from Python (etd2_run_one); the wide tile from compiled code only
+    jit = (njit(cache=True, no_cfunc_wrapper=True, fastmath=FASTMATH) if width == 1 else
+           compiled_only(cache=True, fastmath=FASTMATH))
+
+    @jit
     def _run_tile(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, t0, nb,
                   n_steps, record_every, rec_signals, rec_modal,
                   lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc, fl):
@@ -540,7 +545,7 @@ RGD_HISTORY, RGD_TWICE = 1, 2  # values of fl[F_RGD]: the history ring; RGD_TWIC
 N_RGD_TILE = 6  # float scratch rows of _rgd_forces (tb): bit angle, position, depth, angle, hook, u_b
 
 
-@njit(cache=True, fastmath=False)
+@compiled_only(cache=True, fastmath=False)
 def _rgd_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, rs, zs, vf, rr, hist_psi, hist_s, hist_meta,
                 lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, fl,
                 f, rhs, outer, s1, s2, s3, motor, top, zdot, vdot, tb, iw):
@@ -653,7 +658,7 @@ def _rgd_forces(X, w, stage, fr, ig, wa, sp, tq, torque_mode, sct, rs, zs, vf, r
         _contract_entries_inline(pairs, ents, ew, T_T, rhs, 0, X, 0, f, outer, w)
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@compiled_only(cache=True, fastmath=FASTMATH)
 def _rgd_record(X, w, nb, fr, wa, sct, rs, zf, vf, rows, t0, hist_psi, hist_s, hist_meta, ptr, idx, val, rd, m,
                 rec, rec_rgd, k_rec, alive):
     """Overwrite the bit signals (TOB, WOB, ROP = dZ/dt + u_b') of the tile's records (written by
@@ -689,7 +694,7 @@ def _rgd_record(X, w, nb, fr, wa, sct, rs, zf, vf, rows, t0, hist_psi, hist_s, h
             g[4] = wa[b] - hook
 
 
-@njit(cache=True, fastmath=False)
+@compiled_only(cache=True, fastmath=False)
 def _run_tile_rgd(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, t0, nb,
                   n_steps, record_every, rec_signals, rec_modal,
                   lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc, fl,
@@ -835,7 +840,7 @@ def _run_tile_rgd(width, X, frame, integ, wob_app, speed_set, wob_set, torque_cm
     return written
 
 
-@njit(cache=True, fastmath=False)
+@compiled_only(cache=True, fastmath=False)
 def _run_one_tile_rgd(tile, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, n_steps,
                       record_every, rec_signals, rec_modal, lam, ptr, idx, val, row0, pairs, ents, ew, clearance,
                       radius, const_force, sc, fl, feed, hist_psi, hist_s, hist_meta, rsc, rec_rgd):
@@ -850,7 +855,7 @@ def _run_one_tile_rgd(tile, X, frame, integ, wob_app, speed_set, wob_set, torque
                          clearance, radius, const_force, sc, fl, feed, hist_psi, hist_s, hist_meta, rsc, rec_rgd)
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, no_cfunc_wrapper=True, fastmath=False)
 def etd2_rgd_run(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, n_steps, record_every,
                  rec_signals, rec_modal, lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc,
                  fl, feed, hist_psi, hist_s, hist_meta, rsc, rec_rgd):
@@ -869,7 +874,7 @@ def etd2_rgd_run(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torqu
     return written
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, no_cfunc_wrapper=True, fastmath=False)
 def etd2_rgd_run_one(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, n_steps,
                      record_every, rec_signals, rec_modal, lam, ptr, idx, val, row0, pairs, ents, ew, clearance,
                      radius, const_force, sc, fl, feed, hist_psi, hist_s, hist_meta, rsc, rec_rgd):
@@ -880,7 +885,7 @@ def etd2_rgd_run_one(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, t
                          hist_meta, rsc, rec_rgd)
 
 
-@njit(cache=True, parallel=True, fastmath=False)
+@njit(cache=True, no_cfunc_wrapper=True, parallel=True, fastmath=False)
 def etd2_rgd_run_parallel(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, n_steps,
                           record_every, rec_signals, rec_modal, lam, ptr, idx, val, row0, pairs, ents, ew, clearance,
                           radius, const_force, sc, fl, feed, hist_psi, hist_s, hist_meta, rsc, rec_rgd):
@@ -895,7 +900,7 @@ def etd2_rgd_run_parallel(X, frame, integ, wob_app, speed_set, wob_set, torque_c
     return written.max() if tiles.shape[0] > 0 else 0
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, no_cfunc_wrapper=True, fastmath=False)
 def _tiles(n):
     """(start, size, width) of the tiles covering n rows: tiles of WIDE strings; a remainder
     of up to LONE_MAX strings in tiles of one, a larger one in one more (padded) wide tile."""
@@ -925,7 +930,7 @@ def group_tiles(group_sizes) -> np.ndarray:
     return np.array(table, dtype=np.int64).reshape(-1, 4)
 
 
-@njit(cache=True, fastmath=False)
+@compiled_only(cache=True, fastmath=False)
 def _run_one_tile(tile, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, n_steps,
                   record_every, rec_signals, rec_modal, lam, ptr, idx, val, row0, pairs, ents, ew, clearance,
                   radius, const_force, sc, fl):
@@ -939,7 +944,7 @@ def _run_one_tile(tile, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd
                          lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc, fl)
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, no_cfunc_wrapper=True, fastmath=False)
 def etd2_run(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, n_steps, record_every,
              rec_signals, rec_modal, lam, ptr, idx, val, row0, pairs, ents, ew, clearance, radius, const_force, sc, fl):
     """Advance the strings ``rows`` of a batch by n_steps requested steps (in place), tile by
@@ -979,7 +984,7 @@ def etd2_run_one(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torqu
                          radius, const_force, sc, fl)
 
 
-@njit(cache=True, parallel=True, fastmath=False)
+@njit(cache=True, no_cfunc_wrapper=True, parallel=True, fastmath=False)
 def etd2_run_parallel(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, n_steps,
                       record_every, rec_signals, rec_modal, lam, ptr, idx, val, row0, pairs, ents, ew, clearance,
                       radius, const_force, sc, fl):
@@ -993,7 +998,7 @@ def etd2_run_parallel(X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, 
     return written.max() if tiles.shape[0] > 0 else 0
 
 
-@njit(cache=True, parallel=True, fastmath=False)
+@njit(cache=True, no_cfunc_wrapper=True, parallel=True, fastmath=False)
 def etd2_run_groups(ops, tiles, X, frame, integ, wob_app, speed_set, wob_set, torque_cmd, torque_mode, rows, n_steps,
                     record_every, rec_signals, rec_modal, sc):
     """:func:`etd2_run_parallel` for rows that belong to different string models, in one call:

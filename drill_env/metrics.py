@@ -118,7 +118,7 @@ def mechanical_specific_energy(wob_n, tob_n_m, bit_speed_rad_s, rop_m_s, bit_dia
     return float(teale_mse(float(wob.mean()), float(np.mean(tob * w)), float(rop.mean()), area))
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, no_cfunc_wrapper=True, fastmath=False)
 def teale_mse(mean_wob_n, mean_bit_power_w, mean_rop_m_s, bit_area_m2):
     """Teale's MSE (Pa) from window means: WOB / A + (TOB w) / (A max(ROP, MIN_ROP_M_S))
     (finite: see the module docstring)."""

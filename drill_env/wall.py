@@ -35,7 +35,7 @@ def wall_node(v, w, v_dot, w_dot, spin, clearance, radius, stiffness, mu, v_reg)
     return fv, fw, torque
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, no_cfunc_wrapper=True, fastmath=False)
 def _wall_flat(v, w, v_dot, w_dot, spin, clearance, radius, stiffness, mu, v_reg, fv, fw, tq):
     for i in range(v.shape[0]):
         fv[i], fw[i], tq[i] = wall_node(v[i], w[i], v_dot[i], w_dot[i], spin[i], clearance[i], radius[i],

@@ -21,6 +21,7 @@ import math
 
 from numba import njit, prange
 
+from .._compiled_only import compiled_only
 from ..kernels import FASTMATH, N_PAPER_SIGNALS, N_SIGNALS
 from ..metrics import (SSI_MIN_MEAN_SPEED_RAD_S, STICK_THRESHOLD_RAD_S, TORQUE_FLUCTUATION_MIN_MEAN_N_M,
                        teale_mse)
@@ -70,7 +71,7 @@ DIVERGED_LIMIT = 1e12
 DIVERGED_SPEED_FACTOR = 10.0
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@compiled_only(cache=True, fastmath=FASTMATH)
 def _sums(x, n, threshold):
     """(mean, mean of squares, fraction below threshold in magnitude) of x[:n] (SIMD)."""
     acc = 0.0
@@ -84,7 +85,7 @@ def _sums(x, n, threshold):
     return acc / n, acc2 / n, below / n
 
 
-@njit(cache=True, fastmath=False)
+@compiled_only(cache=True, fastmath=False)
 def _extremes(x, n):
     """(max, min) of x[:n] in four interleaved lanes (max/min reductions do not vectorise)."""
     h0 = h1 = h2 = h3 = x[0]
@@ -108,7 +109,7 @@ def _extremes(x, n):
     return max(max(h0, h1), max(h2, h3)), min(min(l0, l1), min(l2, l3))
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, no_cfunc_wrapper=True, fastmath=False)
 def post_row(b, rec, rec_rgd, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count, stats,
              last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos, target_speed,
              target_wob, wob_limit, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs, obs_low, obs_high,
@@ -393,7 +394,7 @@ def post_row(b, rec, rec_rgd, first, count, is_reset, a_clip, prev_action, hist,
 N_ACTION_PARAMS = 10
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, no_cfunc_wrapper=True, fastmath=False)
 def apply_actions(actions, a_clip, speed_set, wob_set, torque_cmd, target_speed, target_wob, ap):
     """Actions (B, 2) -> clipped actions and the drive and draw-works commands of every row:
     ROP task: command = low + (a + 1) / 2 * span on the absolute ranges; set-point task:
@@ -420,7 +421,7 @@ def apply_actions(actions, a_clip, speed_set, wob_set, torque_cmd, target_speed,
             torque_cmd[b] = 0.0
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, no_cfunc_wrapper=True, fastmath=False)
 def post_process(rows, rec, rec_rgd, first, count, is_reset, a_clip, prev_action, hist, hist_pos, hist_count,
                  stats, last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp, noise, noise_pos,
                  target_speed, target_wob, wob_limit, tel_queue, tel_head, tel_len, tel_value, tel_sent, obs,
@@ -435,7 +436,7 @@ def post_process(rows, rec, rec_rgd, first, count, is_reset, a_clip, prev_action
                  obs_low, obs_high, reward, terminated, info)
 
 
-@njit(cache=True, parallel=True, fastmath=False)
+@njit(cache=True, no_cfunc_wrapper=True, parallel=True, fastmath=False)
 def post_process_parallel(rows, rec, rec_rgd, first, count, is_reset, a_clip, prev_action, hist, hist_pos,
                           hist_count, stats, last, start_signals, speed_set, wob_set, torque_cmd, hook0, steps, pp,
                           noise, noise_pos, target_speed, target_wob, wob_limit, tel_queue, tel_head, tel_len,
