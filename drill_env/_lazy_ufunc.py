@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import functools
 import importlib
+import types
 
 from numba import vectorize
 from numba.core.compiler_lock import global_compiler_lock
@@ -32,6 +33,7 @@ class LazyUfunc:
         self.signatures = list(signatures)
         self._options = dict(options)
         self._ufunc = None
+        self._scalar = None
 
     @property
     def built(self) -> bool:
@@ -48,11 +50,31 @@ class LazyUfunc:
                     self._ufunc = vectorize(self.signatures, **self._options)(self.py_func)
         return self._ufunc
 
+    @property
+    def scalar(self):
+        """The law's scalar kernel for compiled callers (made once, compiled at first use by a
+        compiled caller): ``py_func`` compiled as Numba compiles the ufunc's element function
+        (nopython, error model "numpy", this ufunc's fast-math option), without the NumPy loop
+        and without a Python entry point (:func:`drill_env._compiled_only.compiled_only`).  A
+        kernel that calls it, instead of the ufunc on scalars, gets the same machine code
+        without building the ufunc: its loop cost LLVM about as much as the kernel itself.
+        Its py_func is a copy named ``<law>_scalar``, so that its cache files are its own."""
+        if self._scalar is None:
+            from ._compiled_only import compiled_only
+
+            f = self.py_func
+            twin = types.FunctionType(f.__code__, f.__globals__, f.__name__ + "_scalar", f.__defaults__, f.__closure__)
+            twin.__qualname__ = f.__qualname__ + "_scalar"
+            twin.__doc__ = f.__doc__
+            options = {k: v for k, v in self._options.items() if k in ("cache", "fastmath")}
+            self._scalar = compiled_only(error_model="numpy", **options)(twin)
+        return self._scalar
+
     def __call__(self, *args, **kwargs):
         return self.ufunc(*args, **kwargs)
 
     def __getattr__(self, name):
-        if name.startswith("__") or "_ufunc" not in self.__dict__:
+        if name.startswith("__") or "_ufunc" not in self.__dict__ or name == "_scalar":
             raise AttributeError(name)
         return getattr(self.ufunc, name)
 

@@ -344,8 +344,7 @@ class StringDynamics:
                 load += tob0 * self.row_top_phi
         elif self.options.bit_rock:
             wob = self.static_wob_n if wob_n is None else float(wob_n)
-            wob0 = float(wob_law(bit_angle_rad, wob, bit_cfg.formation_stiffness_n_m, bit_cfg.depth_of_cut_m,
-                                 wob_law_code(bit_cfg)))
+            wob0 = self._law_wob_n(bit_angle_rad, wob)
             tob0 = self.initial_torque_n_m(bit_angle_rad, speed_rad_s, wob)
             load += -tob0 * self.row_bit_phi - (wob0 - wob) * self.row_bit_u
             if self.top_drive:
@@ -368,8 +367,19 @@ class StringDynamics:
         wob = self.static_wob_n if wob_n is None else float(wob_n)
         if self.rgd:
             return float(self.rgd_forces(self.steady_depth_of_cut_m(wob), speed)[1])
-        wob0 = float(wob_law(bit_angle_rad, wob, b.formation_stiffness_n_m, b.depth_of_cut_m, wob_law_code(b)))
-        return float(tob_law(wob0, speed, b.friction_coefficient, b.friction_radius_m, b.alpha1, b.alpha2))
+        # (the law's Python body: see _law_wob_n)
+        return float(tob_law.py_func(self._law_wob_n(bit_angle_rad, wob), speed, float(b.friction_coefficient),
+                                     float(b.friction_radius_m), float(b.alpha1), float(b.alpha2)))
+
+    def _law_wob_n(self, bit_angle_rad: float, wob_n: float) -> float:
+        """The paper law's WOB (N) at bit angle ``bit_angle_rad`` about the applied ``wob_n``
+        (:func:`drill_env.bit_rock.wob_law`).  The reset's laws are evaluated by their Python
+        bodies on floats: the arithmetic of their compiled kernels (strict IEEE, the same libm
+        functions; tests/test_lazy_ufunc.py), without building their NumPy ufuncs in a process's
+        first reset (1 s of a cold start)."""
+        b = self.config.bit
+        return wob_law.py_func(float(bit_angle_rad), float(wob_n), float(b.formation_stiffness_n_m),
+                               float(b.depth_of_cut_m), wob_law_code(b))
 
     def initial_integrator(self, bit_angle_rad: float = 0.0, speed_rad_s: float | None = None,
                            wob_n: float | None = None) -> float:

@@ -31,11 +31,20 @@ import numpy as np
 from numba import literally, njit, prange
 
 from ._compiled_only import compiled_only
-from .bit_rock import eq18_law, rop_law, shifted_wob_law, tob_law
-from .drag_bit import (feed_integral_rate_law, feed_rate_law, history_commit, history_depth, history_interpolate,
-                       history_tile_depth, history_tile_push, history_tile_surface, rgd_tob_law, rgd_wob_law)
-from .drive import drawworks_step_law, integrator_rate_law, motor_torque_law
+from . import bit_rock, drag_bit, drive
+from .drag_bit import (history_commit, history_depth, history_interpolate, history_tile_depth, history_tile_push,
+                       history_tile_surface)
 from .wall import wall_node
+
+# The force laws as the kernels call them: each law's scalar kernel (LazyUfunc.scalar, the same
+# machine code as the ufunc's element function), so that a cold start does not build the laws'
+# NumPy ufuncs, which no kernel uses
+eq18_law, rop_law, shifted_wob_law, tob_law = (law.scalar for law in (
+    bit_rock.eq18_law, bit_rock.rop_law, bit_rock.shifted_wob_law, bit_rock.tob_law))
+feed_integral_rate_law, feed_rate_law, rgd_tob_law, rgd_wob_law = (law.scalar for law in (
+    drag_bit.feed_integral_rate_law, drag_bit.feed_rate_law, drag_bit.rgd_tob_law, drag_bit.rgd_wob_law))
+drawworks_step_law, integrator_rate_law, motor_torque_law = (law.scalar for law in (
+    drive.drawworks_step_law, drive.integrator_rate_law, drive.motor_torque_law))
 
 # indices into the scalar parameter array (one row per string)
 # (S_W0_ROP: the ROP law's reference WOB; S_WOB_SHIFT: the WOB law's shift, bit_rock.wob_shift_n)

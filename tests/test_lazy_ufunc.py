@@ -78,3 +78,71 @@ def test_a_law_built_inside_a_fast_math_compile_stays_strict():
     ir = "\n".join(cres.library.get_llvm_str() for cres in mix.ufunc._dispatcher.overloads.values())
     assert re.search(r"= fmul double", ir)  # strict: no fast-math flags on the law's arithmetic
     assert not re.search(r"= f(add|sub|mul|div) (fast|reassoc|contract|nsz|arcp|afn|nnan|ninf)", ir)
+
+
+def _law_inputs(law, n=64, seed=0):
+    """Varied inputs of a law: the first two arguments of both signs and many magnitudes, the
+    rest (its coefficients, time constants, radii) positive."""
+    rng = np.random.default_rng(seed)
+    nin = len(law.signatures[0].split("(")[1].split(","))
+    cols = []
+    for i in range(nin):
+        mag = 10.0 ** rng.uniform(-3, 5, n)
+        cols.append(mag * rng.choice([-1.0, 1.0], n) if i < 2 else 10.0 ** rng.uniform(-2, 2, n))
+    return cols
+
+
+def _compiled_caller(kernel, nin):
+    """An @njit loop that calls ``kernel`` on scalars, as the kernels call the laws."""
+    from numba import njit
+
+    args = ", ".join(f"a{i}" for i in range(nin))
+    src = (f"def call(out, {args}):\n    for k in range(out.shape[0]):\n"
+           f"        out[k] = kernel({', '.join(f'a{i}[k]' for i in range(nin))})\n")
+    namespace = {"kernel": kernel}
+    exec(src, namespace)
+    return njit(no_cfunc_wrapper=True)(namespace["call"])
+
+
+def test_the_scalar_kernels_compute_what_the_ufuncs_do():
+    """The kernels call each law's scalar kernel (LazyUfunc.scalar) instead of its ufunc on
+    scalars: bit for bit the same numbers, and no ufunc is built for them."""
+    for name, law in _laws().items():
+        cols = _law_inputs(law)
+        out = np.empty(cols[0].shape[0])
+        with np.errstate(all="ignore"):
+            _compiled_caller(law.scalar, len(cols))(out, *cols)
+            np.testing.assert_array_equal(out, law(*cols), err_msg=name)
+        assert law.scalar.py_func.__qualname__ == law.py_func.__qualname__ + "_scalar"  # cache files of its own
+        assert law.scalar is law.scalar
+
+
+def test_the_python_bodies_of_the_reset_laws_are_the_ufuncs():
+    """dynamics.initial_torque_n_m evaluates wob_law and tob_law's Python bodies on floats (so a
+    first reset builds no ufunc): bit for bit the ufuncs' numbers."""
+    for law in (bit_rock.wob_law, bit_rock.tob_law):
+        cols = _law_inputs(law, seed=1)
+        if law is bit_rock.wob_law:
+            cols[-1] = np.resize([0.0, 1.0], cols[0].shape[0])  # the law codes
+        python = [law.py_func(*(float(c[k]) for c in cols)) for k in range(cols[0].shape[0])]
+        np.testing.assert_array_equal(python, law(*cols))
+
+
+def test_a_reset_builds_no_ufunc():
+    """A single env's make, reset and step build none of the 15 ufuncs (the kernels call the
+    scalar kernels, the reset the Python bodies)."""
+    probe = textwrap.dedent("""
+        import json, warnings
+        warnings.simplefilter("ignore")
+        import gymnasium as gym
+        import drill_env
+        from drill_env import bit_rock, drag_bit, drive
+        from drill_env._lazy_ufunc import LazyUfunc
+        env = gym.make("DrillEnv/SetPoint-v1")
+        env.reset(seed=0)
+        env.step(env.action_space.sample())
+        print("BUILT" + json.dumps([k for m in (bit_rock, drive, drag_bit) for k, v in vars(m).items()
+                                    if isinstance(v, LazyUfunc) and v.built]))
+    """)
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=600, check=True)
+    assert json.loads(out.stdout.split("BUILT")[-1]) == []
