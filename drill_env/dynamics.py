@@ -79,6 +79,19 @@ def characteristic_impedance_n_m_s(config: DrillStringConfig) -> float:
     return seg.polar_moment_m4 * math.sqrt(seg.material.shear_modulus_pa * seg.material.density_kg_m3)
 
 
+def _python_law(law, *args: float) -> float:
+    """``law(*args)`` (a force law's ufunc, :mod:`drill_env._lazy_ufunc`) on floats, evaluated by
+    its Python body: the arithmetic of its compiled kernel (strict IEEE, the same libm functions;
+    tests/test_lazy_ufunc.py), without building its NumPy ufunc in a process's first reset (1 s
+    of a cold start).  Where Python raises and the ufunc does not (``math.sin(inf)``, a division
+    by zero), the ufunc's value (NaN, inf)."""
+    try:
+        return float(law.py_func(*args))
+    except (ValueError, ZeroDivisionError, OverflowError):
+        with np.errstate(all="ignore"):
+            return float(law(*args))
+
+
 @dataclass(frozen=True)
 class SimulationOptions:
     """How to integrate the string in time.
@@ -367,19 +380,15 @@ class StringDynamics:
         wob = self.static_wob_n if wob_n is None else float(wob_n)
         if self.rgd:
             return float(self.rgd_forces(self.steady_depth_of_cut_m(wob), speed)[1])
-        # (the law's Python body: see _law_wob_n)
-        return float(tob_law.py_func(self._law_wob_n(bit_angle_rad, wob), speed, float(b.friction_coefficient),
-                                     float(b.friction_radius_m), float(b.alpha1), float(b.alpha2)))
+        return _python_law(tob_law, self._law_wob_n(bit_angle_rad, wob), speed, float(b.friction_coefficient),
+                           float(b.friction_radius_m), float(b.alpha1), float(b.alpha2))
 
     def _law_wob_n(self, bit_angle_rad: float, wob_n: float) -> float:
         """The paper law's WOB (N) at bit angle ``bit_angle_rad`` about the applied ``wob_n``
-        (:func:`drill_env.bit_rock.wob_law`).  The reset's laws are evaluated by their Python
-        bodies on floats: the arithmetic of their compiled kernels (strict IEEE, the same libm
-        functions; tests/test_lazy_ufunc.py), without building their NumPy ufuncs in a process's
-        first reset (1 s of a cold start)."""
+        (:func:`drill_env.bit_rock.wob_law`; evaluated as :func:`_python_law` says)."""
         b = self.config.bit
-        return wob_law.py_func(float(bit_angle_rad), float(wob_n), float(b.formation_stiffness_n_m),
-                               float(b.depth_of_cut_m), wob_law_code(b))
+        return _python_law(wob_law, float(bit_angle_rad), float(wob_n), float(b.formation_stiffness_n_m),
+                           float(b.depth_of_cut_m), wob_law_code(b))
 
     def initial_integrator(self, bit_angle_rad: float = 0.0, speed_rad_s: float | None = None,
                            wob_n: float | None = None) -> float:

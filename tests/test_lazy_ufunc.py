@@ -4,6 +4,7 @@ behave like the eager Numba ufuncs they replace."""
 from __future__ import annotations
 
 import json
+import math
 import pickle
 import re
 import subprocess
@@ -146,3 +147,22 @@ def test_a_reset_builds_no_ufunc():
     """)
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=600, check=True)
     assert json.loads(out.stdout.split("BUILT")[-1]) == []
+
+
+def test_the_reset_laws_give_the_ufuncs_values_where_python_raises():
+    """``math.sin(inf)`` raises in Python where the ufunc returns NaN: the reset's steady state
+    keeps the ufunc's values (found by an audit: an infinite bit angle raised ValueError)."""
+    from drill_env.config import khulief2007
+    from drill_env.dynamics import SimulationOptions, StringDynamics, _python_law
+
+    with np.errstate(all="ignore"):
+        assert np.isnan(_python_law(bit_rock.wob_law, math.inf, 1e5, 1e7, 1e-3, 0.0))
+        assert np.isnan(bit_rock.wob_law(math.inf, 1e5, 1e7, 1e-3, 0.0))
+    assert _python_law(bit_rock.wob_law, 0.3, 1e5, 1e7, 1e-3, 0.0) == bit_rock.wob_law(0.3, 1e5, 1e7, 1e-3, 0.0)
+    dyn = StringDynamics(khulief2007(), SimulationOptions())
+    assert np.isnan(dyn.initial_torque_n_m(bit_angle_rad=math.inf))
+    assert dyn.initial_torque_n_m(bit_angle_rad=0.3) == float(bit_rock.tob_law(
+        bit_rock.wob_law(0.3, dyn.static_wob_n, dyn.config.bit.formation_stiffness_n_m, dyn.config.bit.depth_of_cut_m,
+                         bit_rock.wob_law_code(dyn.config.bit)),
+        dyn.frame_speed_rad_s, dyn.config.bit.friction_coefficient, dyn.config.bit.friction_radius_m,
+        dyn.config.bit.alpha1, dyn.config.bit.alpha2))
