@@ -8,6 +8,8 @@ machine code without looking at the ufunc at all).  :func:`lazy_vectorize` makes
 ufunc, with the same signatures and options, at the first call from Python or when Numba
 first compiles a function that calls the law (Numba asks for its type, :func:`_typeof_lazy`,
 which builds it), so that a kernel's machine code is what it was with the eager ufunc.
+drill_env's own kernels call :attr:`LazyUfunc.scalar` instead (the element function alone),
+so that they build no ufunc at all.
 """
 
 from __future__ import annotations
