@@ -8,9 +8,8 @@ first-class value).  Numba lowers both to LLVM IR, LLVM optimises and emits them
 callee's module, wrappers included, is linked into every compiled caller and optimised there
 once more.  A function that only compiled code calls needs neither: :func:`compiled_only`
 leaves both out (``no_cpython_wrapper=True, no_cfunc_wrapper=True``), and the other kernels
-state ``no_cfunc_wrapper=True`` (nothing passes them as function values).  The machine code
-of the functions themselves is the same (the rollouts are bit for bit those of before), and a
-single env's cold start does a fifth less work.
+state ``no_cfunc_wrapper=True`` (nothing passes them as function values).  The functions'
+results are bit for bit those of before (the rollouts), and a single env's cold start does about a tenth less work (docs/speed.md, "Fourth round").
 
 A function compiled without its CPython wrapper has no entry point for Python: Numba's
 dispatcher would call a null pointer (a segmentation fault).  :func:`compiled_only` returns a

@@ -36,8 +36,8 @@ from .drag_bit import (history_commit, history_depth, history_interpolate, histo
                        history_tile_surface)
 from .wall import wall_node
 
-# The force laws as the kernels call them: each law's scalar kernel (LazyUfunc.scalar, the same
-# machine code as the ufunc's element function), so that a cold start does not build the laws'
+# The force laws as the kernels call them: each law's scalar kernel (LazyUfunc.scalar, the ufunc's
+# element function compiled alone, bit for bit its results), so that a cold start does not build the laws'
 # NumPy ufuncs, which no kernel uses
 eq18_law, rop_law, shifted_wob_law, tob_law = (law.scalar for law in (
     bit_rock.eq18_law, bit_rock.rop_law, bit_rock.shifted_wob_law, bit_rock.tob_law))
