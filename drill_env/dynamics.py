@@ -68,6 +68,7 @@ from .drive import (
     integrator_rate_law,
     motor_torque_law,
 )
+from .determinism import canonical_eigenvectors, with_single_thread_blas
 from .modal import RealModes, real_modes
 from .model import DrillStringModel
 from .wall import wall_contact
@@ -176,6 +177,7 @@ class StringDynamics:
     options : SimulationOptions
     """
 
+    @with_single_thread_blas  # the modes and basis: the same round-off on any BLAS thread count
     def __init__(self, config: DrillStringConfig, options: SimulationOptions | None = None):
         self.options = options if options is not None else SimulationOptions()
         self.config = drive_config(config)
@@ -332,8 +334,9 @@ class StringDynamics:
         psi = np.array(shapes).T
         k_red = psi.T @ (self.model.K @ psi)
         m_red = psi.T @ (M @ psi)
-        lam_p, vec = sla.eigh(0.5 * (k_red + k_red.T), 0.5 * (m_red + m_red.T))
-        psi = psi @ vec
+        m_sym = 0.5 * (m_red + m_red.T)
+        lam_p, vec = sla.eigh(0.5 * (k_red + k_red.T), m_sym)
+        psi = psi @ canonical_eigenvectors(lam_p, vec, m_sym)
         return np.hstack([phi, psi]), np.concatenate([lam, lam_p]), kinds + ["static"] * psi.shape[1]
 
     # ------------------------------------------------------- initial state

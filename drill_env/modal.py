@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
+from .determinism import canonical_eigenvectors, single_thread_blas
 from .model import DrillStringModel
 
 KINDS = ("axial", "lateral", "torsional")
@@ -167,9 +168,12 @@ def real_modes(model: DrillStringModel, count: int | None = None) -> RealModes:
         if count < 1:
             raise ValueError(f"count must be >= 1, got {count}")
         count = min(int(count), n)
-        lam, vec = sla.eigh(K, M, subset_by_index=[0, count - 1])
+        with single_thread_blas():
+            lam, vec = sla.eigh(K, M, subset_by_index=[0, count - 1])
     else:
-        lam, vec = sla.eigh(K, M)
+        with single_thread_blas():
+            lam, vec = sla.eigh(K, M)
+    vec = canonical_eigenvectors(lam, vec, M)  # the lateral planes' pairs: one basis, whatever the round-off
     fractions = _energy_fractions(model, vec)
     n_rigid = rigid_body_motions(model).shape[1]
     return RealModes(lam, vec, _classify_real(lam, fractions, n_rigid), fractions, model)

@@ -111,6 +111,7 @@ from scipy.sparse.csgraph import connected_components
 
 from . import kernels
 from .bit_rock import rop_reference_wob_n, wob_shift_n
+from .determinism import with_single_thread_blas
 from .drag_bit import history_depth, history_initialise, new_history, rgd_tob_law
 from .dynamics import RGD_SIGNALS, SIGNALS, StringDynamics, control_mode_code
 
@@ -268,6 +269,7 @@ class ReducedOrderSimulator:
         r of :func:`friction_rate` for this basis (1/s).
     """
 
+    @with_single_thread_blas  # the operators (expm, products): the same round-off on any BLAS thread count
     def __init__(self, dynamics: StringDynamics, basis_indices=None, dt_s: float | None = None,
                  static_correction: bool = True, substeps: int | None = None):
         d = dynamics
