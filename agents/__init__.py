@@ -11,6 +11,7 @@ controllers and trained policies with the same code.
 | :class:`StiffPI` | torque | surface speed | PI, kp = 100 zeta, ki = 2 kp (a conventional stiff drive) |
 | :class:`SoftSpeed` | torque | surface speed | PI, ki = omega_0^2 J_td, kp = p zeta, p from the model (Kyllingstad & Nessjoen 2009) |
 | :class:`ZTorque` | torque, speed | surface speed, torque | w_cmd = w_set - HP(T)/Z on a stiff speed loop, Z = p zeta from the model (Dwars 2015) |
+| :class:`ZTorqueSearched` | torque | surface speed, torque | ZTorque with (Z, kp) searched in simulation on the scenario's string and set points (``agents.gain_search``) |
 | :class:`ZTorqueNominal` | torque, speed | surface speed, torque | ZTorque with the gains of the nominal string and set points (not retuned per scenario) |
 | :class:`MSEAutodriller` | speed | info: bit position, WOB, TOB, bit speed | a step test over rpm x WOB, then the min-MSE set point within vibration limits (ROP baseline, RGD envs) |
 | :class:`SB3Policy` | the model's | the model's | a saved Stable-Baselines3 model (+ VecNormalize) |
@@ -34,11 +35,12 @@ NumPy only at import time: Stable-Baselines3 (and torch) are imported by ``SB3Po
 from .autodriller import AutodrillerConfig, MSEAutodriller
 from .base import Controller, nominal_dynamics, resolve_scenario, scenario_simulator, unwrap_env
 from .controllers import FixedSpeed, SoftSpeed, StiffPI, TuningError, ZTorque, ZTorqueNominal
+from .gain_search import ZTorqueSearched
 from .sb3 import SB3Policy
 
 CONTROLLERS = {"fixed-speed": FixedSpeed, "stiff-pi": StiffPI, "soft-speed": SoftSpeed, "z-torque": ZTorque,
-               "z-torque-nominal": ZTorqueNominal}
+               "z-torque-nominal": ZTorqueNominal, "z-torque-searched": ZTorqueSearched}
 """The classical baselines by name (each built as ``cls(env)``)."""
 
 __all__ = ["AutodrillerConfig", "CONTROLLERS", "Controller", "MSEAutodriller", "FixedSpeed", "SB3Policy", "SoftSpeed", "StiffPI", "TuningError",
-           "ZTorque", "ZTorqueNominal", "nominal_dynamics", "resolve_scenario", "scenario_simulator", "unwrap_env"]
+           "ZTorque", "ZTorqueNominal", "ZTorqueSearched", "nominal_dynamics", "resolve_scenario", "scenario_simulator", "unwrap_env"]

@@ -78,13 +78,17 @@ import agents
 import drill_env  # noqa: F401  (registers the ids)
 from agents import CONTROLLERS, SB3Policy  # noqa: F401  (SB3Policy: part of this module's namespace)
 from agents.residual import load_policy, run_config
+from drill_env.determinism import numerics_record
 from drill_env.metrics import drilling_metrics
 
+from .paired import paired_comparison, paired_markdown, suppression_metrics
 from .suites import HELDOUT, QUICK, SCENARIO_KEYS, SUITES, Scenario, ScenarioError, parse_scenario
 
 RPM = 2.0 * math.pi / 60.0
 DEFAULT_ENV = "DrillEnv/SetPoint-v0"
 DEFAULT_CONTROLLERS = ("z-torque", "z-torque-nominal", "soft-speed", "stiff-pi", "fixed-speed")
+SEARCHED = "z-torque-searched"
+"""Z-Torque with gains searched in simulation per scenario (:mod:`agents.gain_search`)."""
 CLASSICAL_DT_S = 0.02
 """Control period of the classical controllers (the torque-mode ones need a fast loop)."""
 TRACE_KEYS = ("time_s", "bit_speed_rad_s", "surface_speed_rad_s", "surface_torque_n_m", "tob_n_m", "wob_n",
@@ -97,7 +101,7 @@ SCENARIOS = HELDOUT
 OK, TWIST_OFF, TERMINATED, NO_GAIN, SKIPPED = "ok", "twist-off", "terminated", "no stable gain", "skipped"
 FAILED = (TWIST_OFF, TERMINATED)
 METRICS = ("stick_slip_severity", "stick_fraction", "mean_surface_rpm", "mean_bit_rpm", "mean_wob_n",
-           "rop_mean_m_per_h", "surface_torque_fluctuation", "mse_mpa")
+           "rop_mean_m_per_h", "surface_torque_fluctuation", "mse_mpa", "time_to_suppress_s", "ssi_last_30s")
 N_BOOT = 2000
 BOOT_SEED = 12345
 SSI_GOOD = 0.2
@@ -221,6 +225,8 @@ def metrics_from_traces(traces: dict, bit_diameter_m: float | None = None, settl
                     "mean_bit_rpm": m.bit_speed_mean_rad_s / RPM, "mean_wob_n": float(g["wob_n"].mean()),
                     "rop_mean_m_per_h": m.rop_mean_m_per_h,
                     "surface_torque_fluctuation": m.surface_torque_fluctuation, "mse_mpa": m.mse_pa / 1e6})
+    out.update(suppression_metrics({"time_s": t, "bit_speed_rad_s": traces["bit_speed_rad_s"],
+                                    "terminated": terminated}))  # over the whole run, not the window
     if terminated:
         out["stick_slip_severity"] = math.nan
     out.update({"twist_off": twist, "terminated": terminated,
@@ -252,7 +258,7 @@ def scenario_tuning(scenario: Scenario) -> dict:
             "friction_coefficient": scenario.friction_coefficient}
 
 
-def make_controller(name: str, env, scenario: Scenario, factory=None):
+def make_controller(name: str, env, scenario: Scenario, factory=None, gains_table: str | None = None):
     """``(controller, None)``, or ``(None, reason)`` when no gain keeps the loop stable
     (``agents.TuningError``, or the tuner's "no ... stable" warning of an older ``agents``).
     The controller is tuned on the scenario (``scenario=``); a tuned controller class that
@@ -264,6 +270,8 @@ def make_controller(name: str, env, scenario: Scenario, factory=None):
     elif getattr(cls, "state_size", 1) != 0:  # memoryless ones (fixed speed) have nothing to tune
         raise RuntimeError(f"{name} ({getattr(cls, '__name__', cls)}) does not take scenario=: it cannot be tuned "
                            f"on the scenario's string, and gains of the nominal string are not substituted")
+    if gains_table is not None and _accepts(cls, "table"):
+        kwargs["table"] = gains_table
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
@@ -372,6 +380,7 @@ class RunSpec:
     operating_point_of: str | None = None
     trace: str = ""
     pure: bool = False  # a residual model's base controller alone
+    gains_table: str | None = None  # z-torque-searched: the table of searched gains it reads
 
 
 def _classical_mode(cls) -> str:
@@ -474,7 +483,7 @@ def execute(spec: RunSpec, factory=None) -> tuple[dict, dict | None]:
             controller = load_policy(spec.model_path, env, vecnormalize_path=spec.vecnormalize, pure=spec.pure)
             reason = None
         else:
-            controller, reason = make_controller(spec.name, env, spec.scenario, factory)
+            controller, reason = make_controller(spec.name, env, spec.scenario, factory, spec.gains_table)
         if controller is None:
             return not_run_row(spec, NO_GAIN, reason, control_mode), None
         traces = run_episode(env, controller, spec.scenario, spec.duration_s, spec.seed, run=name)
@@ -483,9 +492,32 @@ def execute(spec: RunSpec, factory=None) -> tuple[dict, dict | None]:
     return scored_row(spec, traces, controller, control_mode), traces
 
 
+@contextlib.contextmanager
+def torch_single_thread(active: bool = True):
+    """torch on one intra-op thread for the block (restored afterwards), when torch is
+    installed: a policy's predict on one observation is faster so (about 1 ms against 20 ms
+    on two threads) and its float32 sums do not depend on the thread count."""
+    torch = None
+    if active:
+        try:
+            import torch
+        except ImportError:
+            torch = None
+    if torch is None:
+        yield
+        return
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
 def _execute_packed(spec: RunSpec):
     t0 = time.perf_counter()
-    row, traces = execute(spec)
+    with torch_single_thread(spec.kind == "model"):
+        row, traces = execute(spec)
     return row, traces, time.perf_counter() - t0
 
 
@@ -633,6 +665,9 @@ def summarize(rows: list[dict], model_labels=(), model_group: str = "models") ->
         medians = np.array([aggregate[m]["median_ssi"] for m in models])
         out["model_group"] = {"name": model_group, "models": models, "per_model_median_ssi": medians.tolist(),
                               "iqm_median_ssi": float(iqm(medians)), "iqm_median_ssi_ci": list(bootstrap_ci(medians, iqm))}
+    # paired comparisons against the strongest classical reference, when it ran
+    out["paired"] = [paired_comparison(rows, c, SEARCHED) for c in controllers if c != SEARCHED] \
+        if SEARCHED in controllers else []
     out["summary"] = summary_lines(out)
     return out
 
@@ -772,6 +807,9 @@ def write_reports(result: dict, traces: dict, out_dir: str) -> None:
         fh.write(per_scenario_markdown(result))
     with open(os.path.join(out_dir, "aggregate.md"), "w") as fh:
         fh.write(aggregate_markdown(result))
+    if result.get("paired"):
+        with open(os.path.join(out_dir, "paired.md"), "w") as fh:
+            fh.write(paired_markdown(result["paired"]))
     with open(os.path.join(out_dir, "summary.md"), "w") as fh:
         fh.write(summary_markdown(result))
     with open(os.path.join(out_dir, "results.json"), "w") as fh:
@@ -786,7 +824,12 @@ def summary_markdown(result: dict) -> str:
             f"medians and intervals; means are over completed runs; \"common scenarios\": only the "
             f"{len(result.get('common_scenarios', []))} scenarios every controller ran (no stable gain elsewhere)."
             f"\n\n")
-    return head + aggregate_markdown(result) + "\n" + "\n".join(f"- {line}" for line in result["summary"]) + "\n"
+    paired = ""
+    if result.get("paired"):
+        paired = (f"\nPaired against {SEARCHED} per (scenario, seed): ratio = SSI / its SSI; both below 0.05: a "
+                  f"tie; win < 0.9, loss > 1.1; a twist-off is SSI = inf.\n\n" + paired_markdown(result["paired"]))
+    return (head + aggregate_markdown(result) + paired + "\n"
+            + "\n".join(f"- {line}" for line in result["summary"]) + "\n")
 
 
 def _log_stderr(*args):
@@ -797,7 +840,7 @@ def benchmark(controllers=DEFAULT_CONTROLLERS, models=(), scenarios=None, durati
               out_dir: str | None = "benchmark", seed: int = 0, log=_log_stderr, settle_s: float = 20.0,
               seeds: int = 3, env_id: str = DEFAULT_ENV, model_group: str = "models", jobs: int = 1,
               operating_point: bool = True, factories: dict | None = None, residual_base: bool = True,
-              batched: bool = False) -> dict:
+              batched: bool = False, gains_table: str | None = None) -> dict:
     """Run every controller and model on every scenario and seed; write the reports to
     ``out_dir`` (None: write nothing; the traces go to ``out_dir/traces.npz`` only); return
     ``{"rows", "per_scenario", "aggregate", "summary", "config", ...}`` (what ``--json`` prints).
@@ -811,7 +854,13 @@ def benchmark(controllers=DEFAULT_CONTROLLERS, models=(), scenarios=None, durati
     arguments (:mod:`training.batched_eval`; the same runs, rows and scores to round-off),
     instead of one env per run; ``jobs`` must then be 1.  The batches are logged and listed in
     ``result["config"]["batch_groups"]`` and the summary; a controller that cannot act on a
-    batch raises :class:`training.batched_eval.BatchError`."""
+    batch raises :class:`training.batched_eval.BatchError`.
+
+    ``gains_table``: the table of searched gains ``z-torque-searched`` reads (default the
+    shipped :data:`agents.gain_search.DEFAULT_TABLE`); scenarios missing from it are searched
+    first, in this process (logged), and the merged table is written to
+    ``out_dir/searched_z_torque.json`` (a temporary folder when ``out_dir`` is None), which the
+    runs then read."""
     t_start = time.perf_counter()
     if batched and int(jobs) > 1:
         raise ValueError(f"jobs = {jobs}: the batched path runs in this process (one vector env per batch; "
@@ -841,12 +890,14 @@ def benchmark(controllers=DEFAULT_CONTROLLERS, models=(), scenarios=None, durati
         raise ValueError("nothing to benchmark: give --controllers and/or --model")
     model_envs = {m: _model_env(p) for m, (p, _) in model_paths.items()}
 
+    gains_table = _searched_gains_table(controllers, env_id, scenarios, gains_table, out_dir, log)
     specs = []
 
     def add(label, kind, name, scenario, s, env, kwargs=None, path=None, vecnorm=None, op_of=None, pure=False):
         d, st = scenario.timing(duration_s, settle_s)
         specs.append(RunSpec(label, kind, name, scenario, s, d, st, env, dict(kwargs or {}), path, vecnorm, op_of,
-                             trace=f"r{len(rows_done) + len(specs):04d}", pure=pure))
+                             trace=f"r{len(rows_done) + len(specs):04d}", pure=pure,
+                             gains_table=gains_table if name == SEARCHED else None))
 
     # a residual model is also run as its base controller alone ("<model>:base"): what the
     # learned part adds
@@ -918,7 +969,8 @@ def benchmark(controllers=DEFAULT_CONTROLLERS, models=(), scenarios=None, durati
             if traces is not None:
                 all_traces[spec.trace] = traces
 
-    run_all(specs)
+    with torch_single_thread(bool(model_paths)):
+        run_all(specs)
 
     # operating point of ROP-task models: fixed-speed and z-torque at the policy's mean rpm and WOB
     op_models = [m for m in model_paths if env_task(*model_envs[m]) == "rop"] if operating_point else []
@@ -951,11 +1003,40 @@ def benchmark(controllers=DEFAULT_CONTROLLERS, models=(), scenarios=None, durati
                          "duration_s": duration_s, "settle_s": settle_s, "seeds": seed_list,
                          "n_scenarios": len(scenarios), "scenarios": [s.to_json() for s in scenarios],
                          "bootstrap": {"n": N_BOOT, "seed": BOOT_SEED, "level": 0.95}, "batched": bool(batched),
+                         "gains_table": gains_table, "numerics": numerics_record(),
                          **({"batch_groups": describe_groups(batch_groups)} if batched else {})},
               "wall_s": time.perf_counter() - t_start}
     if out_dir is not None:
         write_reports(result, all_traces, out_dir)
     return result
+
+
+def _searched_gains_table(controllers, env_id: str, scenarios, table: str | None, out_dir: str | None,
+                          log) -> str | None:
+    """The table of searched gains the runs of ``z-torque-searched`` read: ``table`` (default the
+    shipped one) when it holds every scenario, else a merged copy with the missing scenarios
+    searched now (see :func:`benchmark`)."""
+    if SEARCHED not in controllers:
+        return None
+    from agents.gain_search import DEFAULT_TABLE
+
+    from .search_gains import missing_entries, search_suite
+
+    table = table or DEFAULT_TABLE
+    missing = missing_entries(env_id, scenarios, table)
+    if not missing:
+        log(f"{SEARCHED}: the gains of all {len(scenarios)} scenarios are in {table}")
+        return table
+    if out_dir is None:
+        import tempfile
+
+        out_dir = tempfile.mkdtemp(prefix="drill_env_gains_")
+    os.makedirs(out_dir, exist_ok=True)
+    merged = os.path.join(out_dir, "searched_z_torque.json")
+    log(f"{SEARCHED}: {len(missing)} of {len(scenarios)} scenarios are not in {table} "
+        f"({', '.join(sc.name for sc, _, _ in missing)}); searching them now, merged table {merged}")
+    search_suite(env_id, [sc for sc, _, _ in missing], table, log=log, write_to=merged)
+    return merged
 
 
 def _log_run(log, i, n, spec, row, wall, note=None):
@@ -1007,6 +1088,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--batched", action="store_true",
                    help="run every scenario x seed (x controller) as rows of native vector envs, one per env "
                         "construction (training/batched_eval.py); the batches are logged and in the summary")
+    p.add_argument("--gains-table", default=None, metavar="JSON",
+                   help="the table of searched gains z-torque-searched reads (default the shipped "
+                        "agents/data/searched_z_torque.json; missing scenarios are searched first)")
     p.add_argument("--no-residual-base", action="store_true",
                    help="do not also run a residual model's base controller alone (<model>:base)")
     p.add_argument("--no-operating-point", action="store_true",
@@ -1051,7 +1135,8 @@ def main(argv=None) -> int:
                                seed=args.seed, settle_s=args.settle_s, seeds=args.seeds, env_id=args.env,
                                model_group=args.model_group, jobs=args.jobs,
                                operating_point=not args.no_operating_point,
-                               residual_base=not args.no_residual_base, batched=args.batched)
+                               residual_base=not args.no_residual_base, batched=args.batched,
+                               gains_table=args.gains_table)
     except CoverageError as exc:
         parser.exit(1, f"evaluate: error: {exc}\n")
     except (ValueError, OSError) as exc:
