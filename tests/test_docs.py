@@ -580,11 +580,13 @@ def test_py_typed_marker():
 
 @pytest.mark.slow
 def test_wheel_carries_the_package_files(tmp_path):
-    """The wheel built from this checkout ships py.typed, the LICENSE and the README as its
-    long description (built offline with the installed setuptools, about 10-30 s)."""
+    """The wheel built from this checkout ships py.typed, the LICENSE, the README as its
+    long description and the compiled core (built offline with the installed scikit-build-core
+    and nanobind, about 20-60 s)."""
     import zipfile
 
-    pytest.importorskip("setuptools")
+    pytest.importorskip("scikit_build_core")
+    pytest.importorskip("nanobind")
     src = tmp_path / "src"
     shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(".git", ".venv", ".ci-venv", "logs", "benchmark",
                                                              "build", "dist", "*.egg-info", "__pycache__"))
@@ -594,6 +596,8 @@ def test_wheel_carries_the_package_files(tmp_path):
     (wheel,) = (tmp_path / "dist").glob("drill_env-*.whl")
     names = zipfile.ZipFile(wheel).namelist()
     assert "drill_env/py.typed" in names
+    assert any(re.fullmatch(r"drill_env/_core\.[^/]+\.(so|pyd)", n) for n in names), names
+    assert {f"training/hyperparams/{n}.yml" for n in ("ppo", "project", "sac", "td3", "tqc")} <= set(names)
     assert any(n.endswith(".dist-info/licenses/LICENSE") or n.endswith(".dist-info/LICENSE") for n in names), names
     metadata = zipfile.ZipFile(wheel).read(next(n for n in names if n.endswith(".dist-info/METADATA"))).decode()
     assert "License" in metadata and "MIT" in metadata
