@@ -34,8 +34,9 @@ target_include_directories(_core PRIVATE cpp/include)
 
 # Strict IEEE arithmetic, as the Numba ufuncs it must reproduce bit for bit: no fast-math
 # (none of these compilers turns it on by default) and no contraction of a * b + c into a
-# fused multiply-add (GCC's default for ISO C++ is off on x86-64 but not on every target,
-# Clang's is on wherever the target has FMA, e.g. arm64 macOS).
+# fused multiply-add (GCC's default for C++ is -ffp-contract=fast and Clang's "on": both
+# contract wherever the target has FMA, e.g. aarch64 Linux and arm64 macOS; MSVC's
+# /fp:precise does not contract since Visual Studio 2022).
 if(MSVC)
   target_compile_options(_core PRIVATE /fp:precise)
 else()
