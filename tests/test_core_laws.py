@@ -4,9 +4,9 @@ NaN (sign of zero included) and a NaN wherever the ufunc gives one, over grids o
 speeds, subnormals, the 350 rad/s switch of the slope, overflow, inf, nan) and random
 samples, and the NumPy broadcasting and return types of a ufunc.
 
-Only a NaN's sign bit may differ: where an operation meets two NaNs (a NaN input and the NaN
-that inf - inf makes, say) the processor passes one operand's on, and which one depends on
-the operand order each compiler chose; IEEE 754 leaves that sign unspecified."""
+Only a NaN's sign bit may differ (measured: only where a NaN input meets another NaN): which
+NaN an operation passes on, and so its sign, depends on the processor and the order of the
+operands each compiler chose, and IEEE 754 leaves it unspecified."""
 
 from __future__ import annotations
 
