@@ -619,9 +619,26 @@ def _ordered(values):
     return seen
 
 
-def summarize(rows: list[dict], model_labels=(), model_group: str = "models") -> dict:
+def scenario_limits(env_id: str, scenarios) -> dict:
+    """{scenario name: :func:`drill_env.bit_end_stability.absorbing_top_limit`} on the env's own
+    string: whether any top-drive law could hold steady drilling there."""
+    from drill_env.bit_end_stability import absorbing_top_limit
+    from drill_env.envs.batch import scenario_config
+
+    env = gym.make(env_id)
+    try:
+        u = env.unwrapped
+        base, trim = u.base_config, float(getattr(u, "wob_trim", 0.15))
+    finally:
+        env.close()
+    return {s.name: absorbing_top_limit(scenario_config(base, s.pipe_length_m), s.rpm, s.wob_n,
+                                        s.friction_coefficient, trim) for s in scenarios}
+
+
+def summarize(rows: list[dict], model_labels=(), model_group: str = "models", physical_limit: dict | None = None) -> dict:
     """Per-scenario and aggregate statistics, summary lines and (several models) the model
-    group's IQM of per-model median SSI."""
+    group's IQM of per-model median SSI; ``physical_limit`` ({scenario: absorbing_top_limit})
+    adds the "curable" column and the curable count of the paired comparisons."""
     controllers = _ordered(r["controller"] for r in rows)
     scenarios = _ordered(r["scenario_name"] for r in rows)
     per_scenario = []
@@ -629,7 +646,12 @@ def summarize(rows: list[dict], model_labels=(), model_group: str = "models") ->
         for c in controllers:
             mine = [r for r in rows if r["scenario_name"] == s and r["controller"] == c]
             if mine:
-                per_scenario.append({"scenario": s, "controller": c, **_group_stats(mine)})
+                cell = {"scenario": s, "controller": c, **_group_stats(mine)}
+                if physical_limit and s in physical_limit:
+                    lim = physical_limit[s]
+                    cell.update(curable=lim["curable"], curable_with_trim=lim["curable_with_trim"],
+                                curable_margin=lim["margin"])
+                per_scenario.append(cell)
     aggregate = {}
     for c in controllers:
         mine = [r for r in rows if r["controller"] == c]
@@ -666,8 +688,10 @@ def summarize(rows: list[dict], model_labels=(), model_group: str = "models") ->
         out["model_group"] = {"name": model_group, "models": models, "per_model_median_ssi": medians.tolist(),
                               "iqm_median_ssi": float(iqm(medians)), "iqm_median_ssi_ci": list(bootstrap_ci(medians, iqm))}
     # paired comparisons against the strongest classical reference, when it ran
-    out["paired"] = [paired_comparison(rows, c, SEARCHED) for c in controllers if c != SEARCHED] \
+    curable = {k: v["curable_with_trim"] for k, v in physical_limit.items()} if physical_limit else None
+    out["paired"] = [paired_comparison(rows, c, SEARCHED, curable) for c in controllers if c != SEARCHED] \
         if SEARCHED in controllers else []
+    out["physical_limit"] = physical_limit or {}
     out["summary"] = summary_lines(out)
     return out
 
@@ -718,6 +742,7 @@ def summary_lines(summary: dict) -> list[str]:
 
 PER_SCENARIO_HEADER = ("scenario", "controller", "runs", "median SSI [95% CI]", "mean SSI [95% CI]",
                        "stick fraction", "surface rpm (set)", "bit rpm", "WOB kN (set)", "twist-offs", "ROP m/h",
+                       "curable by any top law (margin)",
                        "note")
 
 
@@ -732,6 +757,13 @@ def _note(p) -> str:
     return "; ".join(notes)
 
 
+def _curable(p) -> str:
+    if "curable" not in p:
+        return "-"
+    word = "yes" if p["curable"] else ("with trim" if p["curable_with_trim"] else "no")
+    return f"{word} ({_f(p['curable_margin'], 2)})"
+
+
 def per_scenario_markdown(summary: dict) -> str:
     lines = ["| " + " | ".join(PER_SCENARIO_HEADER) + " |", "|" + "---|" * len(PER_SCENARIO_HEADER)]
     for p in summary["per_scenario"]:
@@ -739,7 +771,7 @@ def per_scenario_markdown(summary: dict) -> str:
                  _ci(p["mean_ssi"], p["mean_ssi_ci"]), _f(p["stick_fraction"]),
                  f"{_f(p['mean_surface_rpm'], 1)} ({_f(p['target_rpm'], 1)})", _f(p["mean_bit_rpm"], 1),
                  f"{_f(p['mean_wob_n'] / 1e3, 1)} ({_f(p['target_wob_n'] / 1e3, 1)})",
-                 f"{p['twist_offs']}/{p['runs']}", _f(p["rop_mean_m_per_h"], 2), _note(p)]
+                 f"{p['twist_offs']}/{p['runs']}", _f(p["rop_mean_m_per_h"], 2), _curable(p), _note(p)]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -891,6 +923,7 @@ def benchmark(controllers=DEFAULT_CONTROLLERS, models=(), scenarios=None, durati
     model_envs = {m: _model_env(p) for m, (p, _) in model_paths.items()}
 
     gains_table = _searched_gains_table(controllers, env_id, scenarios, gains_table, out_dir, log)
+    physical_limit = scenario_limits(env_id, scenarios)
     specs = []
 
     def add(label, kind, name, scenario, s, env, kwargs=None, path=None, vecnorm=None, op_of=None, pure=False):
@@ -993,7 +1026,7 @@ def benchmark(controllers=DEFAULT_CONTROLLERS, models=(), scenarios=None, durati
         n_total[0] += len(specs)
         run_all(specs)
 
-    summary = summarize(rows_done, list(model_paths), model_group)
+    summary = summarize(rows_done, list(model_paths), model_group, physical_limit)
     if batched:
         from .batched_eval import describe_groups
 
