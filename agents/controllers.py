@@ -48,6 +48,8 @@ import math
 
 import numpy as np
 
+from drill_env.determinism import with_single_thread_blas
+
 from .base import RPM, SCENARIO_MODEL_KEYS, Controller, scenario_key
 
 DEFAULT_RPM = 110.0
@@ -180,6 +182,7 @@ class _SetPoints(Controller):
     "least-unstable", what the tuned controllers do when no gain of their grid keeps the
     sampled loop stable (:class:`TuningError`)."""
 
+    @with_single_thread_blas  # the model quantities: the same round-off on any BLAS thread count
     def __init__(self, env, rpm: float | None = None, wob_n: float | None = None, *, scenario: dict | None = None,
                  on_infeasible: str = "raise"):
         super().__init__(env, scenario)
@@ -230,6 +233,7 @@ class _SetPoints(Controller):
 
         return (type(self).__name__, env_key(self.env), scenario_key(self.scenario), self.rpm, self.wob_n) + extra
 
+    @with_single_thread_blas  # the tuner's poles: a gain choice must not depend on the BLAS thread count
     def _search(self, key, candidates, law, what: str, describe_candidate):
         """The best candidate of a grid (cached under ``key``): ``law(candidate)`` is the discrete
         state space of the law; sets :attr:`tuning_feasible` and :attr:`tuning`, and raises

@@ -77,15 +77,15 @@ def _fix_signs(vec: np.ndarray) -> np.ndarray:
     return vec * signs
 
 
-def eigenvalue_clusters(eigenvalues, rtol: float = 1e-8) -> list[np.ndarray]:
+def eigenvalue_clusters(eigenvalues, rtol: float = 1e-9) -> list[np.ndarray]:
     """Index groups of consecutive (sorted) eigenvalues that are equal to ``rtol`` relative to the
-    larger magnitude (or to ``rtol`` times the spectrum's largest magnitude near zero)."""
+    larger magnitude, or near zero to 1e-12 of the spectrum's largest magnitude (rigid motions)."""
     lam = np.asarray(eigenvalues, dtype=float)
     if lam.ndim != 1:
         raise ValueError(f"eigenvalues must be 1-D, got shape {lam.shape}")
     if lam.size == 0:
         return []
-    floor = rtol * float(np.max(np.abs(lam)))
+    floor = 1e-12 * float(np.max(np.abs(lam)))
     groups, start = [], 0
     for i in range(1, lam.size):
         gap = abs(lam[i] - lam[i - 1])
@@ -96,34 +96,69 @@ def eigenvalue_clusters(eigenvalues, rtol: float = 1e-8) -> list[np.ndarray]:
     return groups
 
 
-def canonical_eigenvectors(eigenvalues, vectors, mass=None, rtol: float = 1e-8) -> np.ndarray:
+def _cluster_basis(coords: np.ndarray, k: int) -> np.ndarray:
+    """k orthonormal columns (k, k) from candidate coordinates (k, p), taken in order by
+    Gram-Schmidt (twice), skipping candidates whose remainder is below 1e-6 of the largest."""
+    scale = float(np.max(np.linalg.norm(coords, axis=0))) if coords.size else 0.0
+    q = []
+    for j in range(coords.shape[1]):
+        c = coords[:, j].copy()
+        for _ in range(2):
+            for u in q:
+                c -= u * float(u @ c)
+        norm = float(np.sqrt(c @ c))
+        if norm > 1e-6 * scale:
+            q.append(c / norm)
+            if len(q) == k:
+                break
+    if len(q) < k:
+        raise ValueError("canonical_eigenvectors: the probes do not span an eigenvalue cluster")
+    return np.array(q).T
+
+
+def canonical_eigenvectors(eigenvalues, vectors, mass=None, rtol: float = 1e-9, groups=None) -> np.ndarray:
     """The eigenvectors ``vectors`` (columns, mass-orthonormal: V^T M V = I; ``mass`` None: M = I)
     of the sorted ``eigenvalues``, in a basis that depends only on the eigenspaces: in every
-    cluster of equal eigenvalues (:func:`eigenvalue_clusters`) the columns are replaced by the
+    cluster of k equal eigenvalues (:func:`eigenvalue_clusters`) the columns are replaced by the
     M-orthonormalised projections of fixed probe vectors onto the cluster's space, and every
-    column's sign is fixed (:func:`_fix_signs`).  Still M-orthonormal eigenvectors."""
+    column's sign is fixed (:func:`_fix_signs`).  ``groups``: index arrays of DOFs that belong
+    together (an axis, a bending plane); the probes are then supported on one group each and
+    taken group by group, so that a cluster spanned by motions of separate groups (the two
+    lateral planes of a round string, the rigid motions of a free string) gets one vector per
+    group, each moving that group only.  Still M-orthonormal eigenvectors."""
     lam = np.asarray(eigenvalues, dtype=float)
     vec = np.array(vectors, dtype=float, copy=True)
     if vec.ndim != 2 or vec.shape[1] != lam.shape[0]:
         raise ValueError(f"vectors must be (n, {lam.shape[0]}) for {lam.shape[0]} eigenvalues, got {vec.shape}")
+    n = vec.shape[0]
     for idx in eigenvalue_clusters(lam, rtol):
         k = idx.size
         if k == 1:
             continue
         v = vec[:, idx]
-        probes = _probe_vectors(vec.shape[0], k)
+        base = _probe_vectors(n, k)
+        if groups is None:
+            probes = base
+        else:
+            cols = []
+            for j in range(k):  # probe-major: one probe of every group, then the next
+                for g in groups:
+                    p = np.zeros(n)
+                    p[g] = base[g, j]
+                    cols.append(p)
+            probes = np.array(cols).T
         mp = probes if mass is None else mass @ probes
-        g = v.T @ mp  # (k, k): coordinates of the probes' projections in the cluster's basis
-        q = np.zeros_like(g)
-        for j in range(k):  # Gram-Schmidt, modified, twice: positive diagonal, unique
-            c = g[:, j].copy()
-            for _ in range(2):
-                for i in range(j):
-                    c -= q[:, i] * float(q[:, i] @ c)
-            c /= float(np.sqrt(c @ c))
-            q[:, j] = c
-        vec[:, idx] = v @ q
+        vec[:, idx] = v @ _cluster_basis(v.T @ mp, k)
     return _fix_signs(vec)
+
+
+def dof_groups(dof_names) -> list[np.ndarray]:
+    """The DOF groups of a string's free DOFs for :func:`canonical_eigenvectors`: axial (u), the
+    two bending planes (v with theta_z, w with theta_y) and torsion (phi)."""
+    names = np.asarray(dof_names)
+    out = [np.flatnonzero(np.isin(names, members)) for members in (("u",), ("v", "theta_z"), ("w", "theta_y"),
+                                                                    ("phi",))]
+    return [g for g in out if g.size]
 
 
 def _version(module: str) -> str | None:
@@ -159,5 +194,5 @@ def numerics_record() -> dict:
     return record
 
 
-__all__ = ["THREAD_VARIABLES", "canonical_eigenvectors", "eigenvalue_clusters", "numerics_record",
+__all__ = ["THREAD_VARIABLES", "canonical_eigenvectors", "dof_groups", "eigenvalue_clusters", "numerics_record",
            "single_thread_blas", "with_single_thread_blas"]

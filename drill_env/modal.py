@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
-from .determinism import canonical_eigenvectors, single_thread_blas
+from .determinism import canonical_eigenvectors, dof_groups, single_thread_blas
 from .model import DrillStringModel
 
 KINDS = ("axial", "lateral", "torsional")
@@ -173,7 +173,8 @@ def real_modes(model: DrillStringModel, count: int | None = None) -> RealModes:
     else:
         with single_thread_blas():
             lam, vec = sla.eigh(K, M)
-    vec = canonical_eigenvectors(lam, vec, M)  # the lateral planes' pairs: one basis, whatever the round-off
+    # repeated eigenvalues (the lateral planes' pairs, rigid motions): one basis, whatever the round-off
+    vec = canonical_eigenvectors(lam, vec, M, groups=dof_groups(model.free_dof_names))
     fractions = _energy_fractions(model, vec)
     n_rigid = rigid_body_motions(model).shape[1]
     return RealModes(lam, vec, _classify_real(lam, fractions, n_rigid), fractions, model)

@@ -346,7 +346,8 @@ def test_sb3_policy_round_trip(tmp_path):
 
 
 def test_controller_registry():
-    assert set(CONTROLLERS) == {"fixed-speed", "stiff-pi", "soft-speed", "z-torque", "z-torque-nominal"}
+    assert set(CONTROLLERS) == {"fixed-speed", "stiff-pi", "soft-speed", "z-torque", "z-torque-nominal",
+                                "z-torque-searched"}
 
 
 @pytest.mark.parametrize("name, env_id", [("fixed-speed", "DrillEnv/StickSlip-v0"),

@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from drill_env.determinism import canonical_eigenvectors, eigenvalue_clusters, numerics_record, single_thread_blas
+from drill_env.determinism import canonical_eigenvectors, dof_groups, eigenvalue_clusters, numerics_record, single_thread_blas
 
 
 def _symmetric_with_pair(n=7, seed=0):
@@ -78,8 +78,16 @@ def test_the_string_has_lateral_pairs_and_they_are_canonical():
     modes = StringDynamics(khulief2007()).modes
     pairs = [g for g in eigenvalue_clusters(modes.eigenvalues_rad2_s2) if g.size == 2]
     assert len(pairs) >= 5  # the two lateral planes of a round string
-    again = canonical_eigenvectors(modes.eigenvalues_rad2_s2, modes.shapes, modes.model.M.toarray())
+    groups = dof_groups(modes.model.free_dof_names)
+    again = canonical_eigenvectors(modes.eigenvalues_rad2_s2, modes.shapes, modes.model.M.toarray(), groups=groups)
     np.testing.assert_allclose(again, modes.shapes, rtol=0, atol=1e-12)
+    # each vector of a pair moves one bending plane only (the probes are taken plane by plane)
+    plane_y, plane_z = groups[1], groups[2]
+    for g in pairs:
+        for j in g:
+            y = np.abs(modes.shapes[plane_y, j]).max()
+            z = np.abs(modes.shapes[plane_z, j]).max()
+            assert min(y, z) <= 1e-9 * max(y, z)
 
 
 def test_single_thread_blas_is_restored():

@@ -216,6 +216,10 @@ def read_only_install():
 def _run(code, env):
     """Run ``code`` in a fresh interpreter from the read-only folder (not the checkout:
     ``-c`` puts the working folder first on sys.path)."""
+    # an editable install of the checkout (scikit-build-core's redirecting finder, ahead of
+    # sys.path) would import the checkout's drill_env instead of the copy under test
+    code = ("import sys; sys.meta_path[:] = [f for f in sys.meta_path "
+            "if type(f).__name__ != 'ScikitBuildRedirectingFinder']\n" + code)
     cmd = _read_only_runner() + [sys.executable, "-W", "always", "-c", code]
     return subprocess.run(cmd, env=env, cwd=env["HOME"], capture_output=True, text=True, timeout=600)
 

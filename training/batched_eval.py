@@ -170,7 +170,7 @@ def run_group(group: BatchGroup, specs, factories: dict | None = None, log=None)
                 key = ("classical", spec.label, spec.scenario)
                 if key not in tuned:  # tuned once per scenario (the gains do not depend on the seed)
                     tuned[key] = make_controller(spec.name, template, spec.scenario, factories.get(spec.name),
-                                                 spec.gains_table)
+                                                 spec.controller_kwargs)
                 controller, reason = tuned[key]
                 if controller is None:
                     out[i] = (not_run_row(spec, NO_GAIN, reason, control_mode), None)

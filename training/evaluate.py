@@ -85,9 +85,11 @@ from .paired import paired_comparison, paired_markdown, suppression_metrics
 from .suites import HELDOUT, QUICK, SCENARIO_KEYS, SUITES, Scenario, ScenarioError, parse_scenario
 
 RPM = 2.0 * math.pi / 60.0
-DEFAULT_ENV = "DrillEnv/SetPoint-v0"
-DEFAULT_CONTROLLERS = ("z-torque", "z-torque-nominal", "soft-speed", "stiff-pi", "fixed-speed")
+DEFAULT_ENV = "DrillEnv/SetPoint-v1"
+DEFAULT_CONTROLLERS = ("z-torque-searched", "z-torque", "z-torque-nominal", "soft-speed", "stiff-pi", "fixed-speed")
 SEARCHED = "z-torque-searched"
+SCHEDULED = "z-torque-scheduled"
+"""A learned gain schedule over Z-Torque (:mod:`agents.gain_schedule`), run with ``--schedule DIR``."""
 """Z-Torque with gains searched in simulation per scenario (:mod:`agents.gain_search`)."""
 CLASSICAL_DT_S = 0.02
 """Control period of the classical controllers (the torque-mode ones need a fast loop)."""
@@ -258,20 +260,22 @@ def scenario_tuning(scenario: Scenario) -> dict:
             "friction_coefficient": scenario.friction_coefficient}
 
 
-def make_controller(name: str, env, scenario: Scenario, factory=None, gains_table: str | None = None):
+def make_controller(name: str, env, scenario: Scenario, factory=None, controller_kwargs: dict | None = None):
     """``(controller, None)``, or ``(None, reason)`` when no gain keeps the loop stable
     (``agents.TuningError``, or the tuner's "no ... stable" warning of an older ``agents``).
     The controller is tuned on the scenario (``scenario=``); a tuned controller class that
     does not take ``scenario=`` is an error (gains of the nominal string are never used)."""
-    cls = factory if factory is not None else CONTROLLERS[name]
+    cls = factory if factory is not None else (_scheduled_class() if name == SCHEDULED else CONTROLLERS[name])
     kwargs = {"rpm": scenario.rpm, "wob_n": scenario.wob_n}
     if _accepts(cls, "scenario"):
         kwargs["scenario"] = scenario_tuning(scenario)
     elif getattr(cls, "state_size", 1) != 0:  # memoryless ones (fixed speed) have nothing to tune
         raise RuntimeError(f"{name} ({getattr(cls, '__name__', cls)}) does not take scenario=: it cannot be tuned "
                            f"on the scenario's string, and gains of the nominal string are not substituted")
-    if gains_table is not None and _accepts(cls, "table"):
-        kwargs["table"] = gains_table
+    for key, value in (controller_kwargs or {}).items():
+        if not _accepts(cls, key):
+            raise RuntimeError(f"{name} ({getattr(cls, '__name__', cls)}) does not take {key}=")
+        kwargs[key] = value
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
@@ -283,8 +287,20 @@ def make_controller(name: str, env, scenario: Scenario, factory=None, gains_tabl
     for w in caught:
         if issubclass(w.category, RuntimeWarning) and "stable" in str(w.message):
             return None, f"RuntimeWarning: {w.message}"
-        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        key = (w.category, str(w.message), w.filename, w.lineno)
+        if key not in _REEMITTED:  # once per process: the recording above bypasses Python's de-duplication
+            _REEMITTED.add(key)
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     return controller, None
+
+
+_REEMITTED: set = set()
+
+
+def _scheduled_class():
+    from agents.gain_schedule import ScheduledZTorque
+
+    return ScheduledZTorque
 
 
 def _describe(controller) -> dict:
@@ -314,6 +330,20 @@ def _model_entries(models) -> dict:
                              "refusing to run it on unnormalised observations")
         entries[name] = (path, vecnorm if os.path.exists(vecnorm) else None)
     return entries
+
+
+def _schedule_entries(folders) -> dict:
+    """{label: folder} of saved gain schedules (``schedule:<parent>/<folder>``), each checked to
+    hold ``schedule.json`` and ``policy.pt``."""
+    out = {}
+    for folder in folders or ():
+        folder = os.path.normpath(folder)
+        for f in ("schedule.json", "policy.pt"):
+            if not os.path.exists(os.path.join(folder, f)):
+                raise ValueError(f"--schedule {folder!r}: no {f} there (a folder written by python -m training.schedule)")
+        label = "schedule:" + "/".join(folder.split(os.sep)[-2:])
+        out[label] = folder
+    return out
 
 
 def _model_env(path: str) -> tuple[str, dict]:
@@ -380,7 +410,7 @@ class RunSpec:
     operating_point_of: str | None = None
     trace: str = ""
     pure: bool = False  # a residual model's base controller alone
-    gains_table: str | None = None  # z-torque-searched: the table of searched gains it reads
+    controller_kwargs: dict = field(default_factory=dict)  # e.g. z-torque-searched's table, a schedule's policy
 
 
 def _classical_mode(cls) -> str:
@@ -398,7 +428,8 @@ def env_kwargs(spec: RunSpec, factory=None) -> dict:
     observe = _env_setting(spec.env_id, kw, "observe", "full")
     noise = spec.scenario.sensor_noise
     if spec.kind == "classical":
-        kw["control_mode"] = _classical_mode(factory if factory is not None else CONTROLLERS[spec.name])
+        kw["control_mode"] = _classical_mode(factory if factory is not None else (
+            _scheduled_class() if spec.name == SCHEDULED else CONTROLLERS[spec.name]))
         dt = _env_setting(spec.env_id, kw, "control_dt_s", None)
         if dt is None or float(dt) > CLASSICAL_DT_S:
             kw["control_dt_s"] = CLASSICAL_DT_S
@@ -483,7 +514,7 @@ def execute(spec: RunSpec, factory=None) -> tuple[dict, dict | None]:
             controller = load_policy(spec.model_path, env, vecnormalize_path=spec.vecnormalize, pure=spec.pure)
             reason = None
         else:
-            controller, reason = make_controller(spec.name, env, spec.scenario, factory, spec.gains_table)
+            controller, reason = make_controller(spec.name, env, spec.scenario, factory, spec.controller_kwargs)
         if controller is None:
             return not_run_row(spec, NO_GAIN, reason, control_mode), None
         traces = run_episode(env, controller, spec.scenario, spec.duration_s, spec.seed, run=name)
@@ -870,9 +901,9 @@ def _log_stderr(*args):
 
 def benchmark(controllers=DEFAULT_CONTROLLERS, models=(), scenarios=None, duration_s: float = 60.0,
               out_dir: str | None = "benchmark", seed: int = 0, log=_log_stderr, settle_s: float = 20.0,
-              seeds: int = 3, env_id: str = DEFAULT_ENV, model_group: str = "models", jobs: int = 1,
+              seeds: int = 5, env_id: str = DEFAULT_ENV, model_group: str = "models", jobs: int = 1,
               operating_point: bool = True, factories: dict | None = None, residual_base: bool = True,
-              batched: bool = False, gains_table: str | None = None) -> dict:
+              batched: bool = False, gains_table: str | None = None, schedules=()) -> dict:
     """Run every controller and model on every scenario and seed; write the reports to
     ``out_dir`` (None: write nothing; the traces go to ``out_dir/traces.npz`` only); return
     ``{"rows", "per_scenario", "aggregate", "summary", "config", ...}`` (what ``--json`` prints).
@@ -918,7 +949,8 @@ def benchmark(controllers=DEFAULT_CONTROLLERS, models=(), scenarios=None, durati
     gym.spec(env_id)  # an unknown id fails here, before any run
     seed_list = [int(seed) + k for k in range(int(seeds))]
     model_paths = _model_entries(models)
-    if not controllers and not model_paths:
+    schedule_paths = _schedule_entries(schedules)
+    if not controllers and not model_paths and not schedule_paths:
         raise ValueError("nothing to benchmark: give --controllers and/or --model")
     model_envs = {m: _model_env(p) for m, (p, _) in model_paths.items()}
 
@@ -930,7 +962,15 @@ def benchmark(controllers=DEFAULT_CONTROLLERS, models=(), scenarios=None, durati
         d, st = scenario.timing(duration_s, settle_s)
         specs.append(RunSpec(label, kind, name, scenario, s, d, st, env, dict(kwargs or {}), path, vecnorm, op_of,
                              trace=f"r{len(rows_done) + len(specs):04d}", pure=pure,
-                             gains_table=gains_table if name == SEARCHED else None))
+                             controller_kwargs=controller_kwargs(name, label)))
+
+    def controller_kwargs(name, label):
+        if name == SEARCHED:
+            return {"table": gains_table}
+        if name == SCHEDULED:
+            return {"policy": schedule_paths[label]}
+        return {}
+
 
     # a residual model is also run as its base controller alone ("<model>:base"): what the
     # learned part adds
@@ -942,6 +982,8 @@ def benchmark(controllers=DEFAULT_CONTROLLERS, models=(), scenarios=None, durati
         for s in seed_list:
             for c in controllers:
                 add(c, "classical", c, scenario, s, env_id)
+            for label in schedule_paths:
+                add(label, "classical", SCHEDULED, scenario, s, env_id)
             for m, (path, vecnorm) in model_paths.items():
                 mid, mkw = model_envs[m]
                 add(m, "model", m, scenario, s, mid, mkw, path, vecnorm)
@@ -1037,6 +1079,7 @@ def benchmark(controllers=DEFAULT_CONTROLLERS, models=(), scenarios=None, durati
                          "n_scenarios": len(scenarios), "scenarios": [s.to_json() for s in scenarios],
                          "bootstrap": {"n": N_BOOT, "seed": BOOT_SEED, "level": 0.95}, "batched": bool(batched),
                          "gains_table": gains_table, "numerics": numerics_record(),
+                         "model_paths": {m: p for m, (p, _) in model_paths.items()}, "schedules": schedule_paths,
                          **({"batch_groups": describe_groups(batch_groups)} if batched else {})},
               "wall_s": time.perf_counter() - t_start}
     if out_dir is not None:
@@ -1114,13 +1157,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration-s", type=float, default=60.0)
     p.add_argument("--settle-s", type=float, default=20.0)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--seeds", type=int, default=3, help="runs seeds seed .. seed + K - 1")
+    p.add_argument("--seeds", type=int, default=5, help="runs seeds seed .. seed + K - 1")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout (logs on stderr)")
     p.add_argument("--out", default="benchmark")
     p.add_argument("--jobs", type=int, default=1, help="worker processes (per-scenario path only)")
     p.add_argument("--batched", action="store_true",
                    help="run every scenario x seed (x controller) as rows of native vector envs, one per env "
                         "construction (training/batched_eval.py); the batches are logged and in the summary")
+    p.add_argument("--schedule", nargs="+", action="extend", default=[], metavar="DIR",
+                   help="saved gain schedule(s) over Z-Torque (folders with schedule.json and policy.pt, "
+                        "python -m training.schedule)")
     p.add_argument("--gains-table", default=None, metavar="JSON",
                    help="the table of searched gains z-torque-searched reads (default the shipped "
                         "agents/data/searched_z_torque.json; missing scenarios are searched first)")
@@ -1169,7 +1215,7 @@ def main(argv=None) -> int:
                                model_group=args.model_group, jobs=args.jobs,
                                operating_point=not args.no_operating_point,
                                residual_base=not args.no_residual_base, batched=args.batched,
-                               gains_table=args.gains_table)
+                               gains_table=args.gains_table, schedules=args.schedule)
     except CoverageError as exc:
         parser.exit(1, f"evaluate: error: {exc}\n")
     except (ValueError, OSError) as exc:

@@ -72,6 +72,7 @@ import drill_env  # noqa: F401  (registers the ids)
 from agents import FixedSpeed
 from agents.autodriller import AutodrillerConfig, MSEAutodriller, window_mse_pa, wob_limit_of
 from drill_env.config import khulief2007
+from drill_env.determinism import numerics_record
 from drill_env.metrics import LATERAL_SHOCK_THRESHOLD_N, lateral_shocks, stick_slip_severity
 
 from .evaluate import CoverageError, bootstrap_ci, scoring_window
@@ -517,6 +518,17 @@ def benchmark(formations, baselines=BASELINES, models=(), env_id: str = DEFAULT_
             raise ValueError(f"{name} must be a finite number > 0 s, got {v!r}")
     names = list(baselines) + [f"model:{m}" for m in models]
     rows, tables = [], {}
+    from .evaluate import torch_single_thread
+
+    with torch_single_thread(bool(models)):  # a policy's float32 sums must not depend on the thread count
+        _run_all(formations, seeds, names, env_id, env_kwargs, route, settle_s, hold_s, control_dt_s, autodriller,
+                 rows, tables, log)
+    return _finish(rows, tables, formations, models, env_id, env_kwargs, route, seeds, settle_s, hold_s,
+                   control_dt_s, autodriller, out_dir, suite)
+
+
+def _run_all(formations, seeds, names, env_id, env_kwargs, route, settle_s, hold_s, control_dt_s, autodriller,
+             rows, tables, log):
     for f in formations:
         for seed in seeds:
             for name in names:
@@ -529,6 +541,10 @@ def benchmark(formations, baselines=BASELINES, models=(), env_id: str = DEFAULT_
                 log(f"{f.name:20s} seed {seed} {name:18s} ROP {_fmt(row['rop_m_per_h'])} m/h  SSI "
                     f"{_fmt(row['ssi'], 3)}  MSE {_fmt(row['mse_mpa'], 1)} MPa  shocks {_fmt(row['shock_rate_1_s'], 3)}"
                     f"  {row['status']}  ({row['wall_s']:.0f} s)")
+
+
+def _finish(rows, tables, formations, models, env_id, env_kwargs, route, seeds, settle_s, hold_s, control_dt_s,
+            autodriller, out_dir, suite):
     agg = aggregate(rows)
     auto = ("mse-autodriller", "rop-autodriller")
     comparisons = [c for a in auto for ref in ("centre", "corner") if (c := compare(rows, a, ref))]
@@ -540,7 +556,8 @@ def benchmark(formations, baselines=BASELINES, models=(), env_id: str = DEFAULT_
               "route": route, "suite": suite, "n_formations": len(formations), "seeds": list(seeds),
               "control_dt_s": control_dt_s, "settle_s": settle_s, "hold_s": hold_s,
               "autodriller": autodriller.as_dict(), "training_ranges": ranges, "training_ranges_source": source,
-              "outside_training": {f.name: f.outside(ranges) for f in formations}}
+              "outside_training": {f.name: f.outside(ranges) for f in formations},
+              "numerics": numerics_record()}
     result = {"rows": rows, "aggregate": agg, "comparisons": comparisons, "tables": tables, "config": config}
     if out_dir:
         write_outputs(out_dir, rows, agg, comparisons, tables, config)

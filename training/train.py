@@ -46,6 +46,7 @@ import re
 import shlex
 import shutil
 import sys
+import warnings
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -170,6 +171,12 @@ def _prepare(algo, env_id, n_timesteps, n_envs, seed, hyperparams, eval_freq, ev
     if isinstance(seed, bool) or not isinstance(seed, int):
         raise ValueError(f"seed must be an integer, got {seed!r}")
     entry, entry_key = load_hyperparams(algo, env_id, hyperparams_file)
+    if entry_key != env_id:
+        warnings.warn(f"training.train: the hyperparameter file of {algo} has no entry for {env_id}; training with its "
+                      f"'{entry_key}' entry (generic settings, not tuned for this task). Add an entry for {env_id} to "
+                      f"training/hyperparams/{algo.lower()}.yml, or give -f FILE", UserWarning, stacklevel=2)
+        print(f"NOTICE: no hyperparameters for {env_id} in {algo.lower()}.yml: using '{entry_key}'", file=sys.stderr,
+              flush=True)
     overrides = parse_overrides(hyperparams)
     used = {**entry, **overrides}
     project = project_defaults(env_id)

@@ -13,3 +13,5 @@ DrillEnv/SetPoint-v0: &set-point
   eval_episodes: 4
 
 DrillEnv/SetPointSurface-v0: *set-point
+DrillEnv/SetPoint-v1: *set-point
+DrillEnv/SetPointSurface-v1: *set-point

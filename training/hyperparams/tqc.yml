@@ -43,3 +43,10 @@ DrillEnv/SetPoint-v0: &set-point-residual
 
 DrillEnv/SetPointSurface-v0:
   <<: *set-point-residual
+
+# The set-point task, version 1 (the mean WOB at the bit is the set point): the v0 entry.
+DrillEnv/SetPoint-v1:
+  <<: *set-point-residual
+
+DrillEnv/SetPointSurface-v1:
+  <<: *set-point-residual
