@@ -106,17 +106,19 @@ class ResidualPolicy:
     pure : bool
         Drop the learned part (the base controller alone): for reports that separate what
         the residual adds.
+    allow_pickle : as in :class:`~agents.sb3.SB3Policy` (files that only unpickling can read)
     """
 
     def __init__(self, path, env, base: str = "z-torque", scale=(0.25, 1.0), base_kwargs: dict | None = None,
-                 vecnormalize_path=None, pure: bool = False, algo=None):
+                 vecnormalize_path=None, pure: bool = False, algo=None, allow_pickle: bool | None = None):
         from .sb3 import SB3Policy
 
         self.env = unwrap_env(env)
         self.base = _base_controller(env, base, base_kwargs)
         self.base_name = base
         self.scale = _check_scale(scale)
-        self.policy = SB3Policy(path, env=None, vecnormalize_path=vecnormalize_path, algo=algo)
+        self.policy = SB3Policy(path, env=None, vecnormalize_path=vecnormalize_path, algo=algo,
+                                allow_pickle=allow_pickle)
         n_obs = int(self.env.observation_space.shape[-1]) + N_ACTIONS
         if self.policy.n_obs != n_obs:
             raise ValueError(f"the residual model observes {self.policy.n_obs} entries; this env gives "
@@ -164,10 +166,11 @@ def run_config(path) -> dict:
         return yaml.safe_load(fh) or {}
 
 
-def load_policy(path, env, vecnormalize_path=None, pure: bool = False):
+def load_policy(path, env, vecnormalize_path=None, pure: bool = False, allow_pickle: bool | None = None):
     """The controller of a saved model: a :class:`ResidualPolicy` when its run's config.yml
     says it was trained as a residual (hyperparameter ``residual``), else an
-    :class:`~agents.sb3.SB3Policy`.  ``pure``: for a residual, the base controller alone."""
+    :class:`~agents.sb3.SB3Policy`.  ``pure``: for a residual, the base controller alone;
+    ``allow_pickle``: as in :class:`~agents.sb3.SB3Policy`."""
     hp = (run_config(path).get("hyperparams") or {})
     base = hp.get("residual")
     if not base:
@@ -175,7 +178,7 @@ def load_policy(path, env, vecnormalize_path=None, pure: bool = False):
             raise ValueError(f"{path}: not a residual model (its config.yml has no 'residual'), no pure base to run")
         from .sb3 import SB3Policy
 
-        return SB3Policy(path, env=env, vecnormalize_path=vecnormalize_path)
+        return SB3Policy(path, env=env, vecnormalize_path=vecnormalize_path, allow_pickle=allow_pickle)
     scale = hp.get("residual_scale", (0.25, 1.0))
     if isinstance(scale, str):
         import ast
@@ -187,4 +190,4 @@ def load_policy(path, env, vecnormalize_path=None, pure: bool = False):
 
         kwargs = safe_literal(kwargs)
     return ResidualPolicy(path, env, base=str(base), scale=scale, base_kwargs=dict(kwargs),
-                          vecnormalize_path=vecnormalize_path, pure=pure)
+                          vecnormalize_path=vecnormalize_path, pure=pure, allow_pickle=allow_pickle)

@@ -6,8 +6,6 @@ Stable-Baselines3 (and torch) are imported when an :class:`SB3Policy` is built, 
 
 from __future__ import annotations
 
-import os
-import pickle
 import warnings
 
 import numpy as np
@@ -47,6 +45,36 @@ def _algorithm_classes(algo):
     return out
 
 
+def _load_policy(path: str, classes, env, device: str, trusted: bool):
+    """(algorithm name, SB3 policy): read as data (:func:`agents.model_files.load_sb3_policy`);
+    a file only unpickling can read is loaded with SB3's ``cls.load`` when ``trusted``, else refused."""
+    from .model_files import _NeedsPickle, load_sb3_policy, refusal
+
+    spaces = None if env is None else (env.observation_space, env.action_space)
+    try:
+        cls, policy = load_sb3_policy(path, classes, env_spaces=spaces, device=device)
+    except _NeedsPickle as exc:
+        if not trusted:
+            raise refusal(path, "model", str(exc)) from None
+        return _unpickled_policy(path, classes, device)
+    return cls.__name__, policy
+
+
+def _unpickled_policy(path: str, classes, device: str):
+    """SB3's own ``cls.load`` (it unpickles the file's serialized entries): each class in turn."""
+    errors = []
+    for cls in classes:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                model = cls.load(path, device=device)
+        except Exception as exc:  # noqa: BLE001 - try the next algorithm
+            errors.append(f"{cls.__name__}: {type(exc).__name__}: {exc}"[:300])
+            continue
+        return type(model).__name__, model.policy
+    raise ValueError(f"could not load {path!r} as an SB3 model:\n  " + "\n  ".join(errors))
+
+
 class SB3Policy:
     """A trained Stable-Baselines3 policy with the baselines' ``predict`` interface.
 
@@ -58,22 +86,36 @@ class SB3Policy:
         The env it will drive: its observation and action spaces are checked against the
         model's (``ValueError`` on a mismatch), and it tells what the policy observes.
     vecnormalize_path : str or path-like, optional
-        ``VecNormalize`` statistics saved with the model (``vec_env.save(path)``): their
-        observation normalisation is applied in :meth:`predict` (frozen, no update), so
-        ``predict`` takes the env's raw observations like every other controller.
+        ``VecNormalize`` statistics saved with the model: a ``.npz`` of
+        :func:`agents.model_files.save_vecnormalize_stats` (``training.train`` writes
+        ``vecnormalize.npz``), or with ``allow_pickle`` a pickled ``VecNormalize``
+        (``vec_env.save(path)``).  Their observation normalisation is applied in
+        :meth:`predict` (frozen, no update), so ``predict`` takes the env's raw observations
+        like every other controller.
     deterministic : bool
         Default for :meth:`predict` when the caller does not say (SB3's ``evaluate_policy``
         always says: ``deterministic=True`` unless told otherwise).
     algo : str or SB3 algorithm class, optional
         "PPO", "SAC", "TD3", "A2C", "DDPG" (or "TQC", "TRPO", ... with sb3-contrib).  By
-        default each is tried in that order and the first that loads the file is kept.
+        default each is tried in that order and the first whose policy class is the file's
+        is kept.
     device : str
         Torch device for the policy (default "cpu").
+    allow_pickle : bool, optional
+        The model is read as data (:mod:`agents.model_files`: the JSON's plain entries, the
+        weights with ``torch.load(weights_only=True)``); nothing in the file is unpickled.  A
+        file that only unpickling can read (a custom policy class, ``policy_kwargs`` holding
+        Python objects, a pickled ``VecNormalize``) raises
+        :class:`~agents.model_files.UnsafeFileError` unless ``allow_pickle=True``, which
+        runs whatever code the file holds: only for files you trust.  None (the default):
+        the environment variable ``DRILL_ENV_TRUST_PICKLE=1`` (set by the CLIs'
+        ``--trust-pickle``) decides.
 
     Attributes
     ----------
-    model : the loaded SB3 algorithm
-    algo : its class name
+    model : the loaded SB3 policy (a ``BasePolicy``: its ``predict`` is the algorithm's)
+    algo : the algorithm's class name (the first of ``algo``'s candidates whose policies
+        include the file's policy class)
     observes_downhole : bool
         True when the policy's observation holds downhole signals (``observe="full"``:
         bit speed, TOB, WOB; or the telemetry channel), from ``env`` when given, else from
@@ -84,46 +126,27 @@ class SB3Policy:
     """
 
     def __init__(self, path, env=None, vecnormalize_path=None, deterministic: bool = True, algo=None,
-                 device: str = "cpu"):
-        path = os.fspath(path)
-        if not (os.path.exists(path) or os.path.exists(path + ".zip")):
-            raise FileNotFoundError(f"no saved model at {path!r}")
-        errors = []
-        self.model = None
-        for cls in _algorithm_classes(algo):
-            try:
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")
-                    model = cls.load(path, device=device)
-            except Exception as exc:  # noqa: BLE001 - try the next algorithm
-                errors.append(f"{cls.__name__}: {type(exc).__name__}: {exc}"[:300])
-                continue
-            self.model = model
-            break
-        if self.model is None:
-            raise ValueError(f"could not load {path!r} as an SB3 model:\n  " + "\n  ".join(errors))
-        self.algo = type(self.model).__name__
-        self.deterministic = bool(deterministic)
-        self.vecnormalize = None
-        if vecnormalize_path is not None:
-            with open(os.fspath(vecnormalize_path), "rb") as f:
-                vn = pickle.load(f)
-            if not hasattr(vn, "normalize_obs"):
-                raise ValueError(f"{vecnormalize_path!r} does not hold VecNormalize statistics")
-            vn.training = False
-            vn.norm_reward = False
-            self.vecnormalize = vn
-        obs_space = self.model.observation_space
-        self.n_obs = int(np.prod(obs_space.shape))
-        if self.vecnormalize is not None and getattr(self.vecnormalize, "observation_space", None) is not None:
-            if tuple(self.vecnormalize.observation_space.shape) != tuple(obs_space.shape):
-                raise ValueError(f"VecNormalize statistics for observations {self.vecnormalize.observation_space.shape} "
-                                 f"do not fit the model's {obs_space.shape}")
-        self.env = None
+                 device: str = "cpu", allow_pickle: bool | None = None):
+        from .model_files import load_normalization, model_zip_path, pickle_allowed
+
+        path = model_zip_path(path)
+        classes = _algorithm_classes(algo)
+        u = None
         if env is not None:
             from .base import unwrap_env
 
             u = unwrap_env(env)
+        trusted = pickle_allowed(allow_pickle)
+        self.algo, self.model = _load_policy(path, classes, u, device, trusted)
+        self.deterministic = bool(deterministic)
+        self.vecnormalize = None if vecnormalize_path is None else load_normalization(vecnormalize_path, trusted)
+        obs_space = self.model.observation_space
+        self.n_obs = int(np.prod(obs_space.shape))
+        if self.vecnormalize is not None and self.vecnormalize.obs_shape != tuple(obs_space.shape):
+            raise ValueError(f"VecNormalize statistics for observations {self.vecnormalize.obs_shape} "
+                             f"do not fit the model's {obs_space.shape}")
+        self.env = None
+        if u is not None:
             for name, mine, theirs in (("observation", obs_space, u.observation_space),
                                        ("action", self.model.action_space, u.action_space)):
                 if tuple(mine.shape) != tuple(theirs.shape):

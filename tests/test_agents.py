@@ -170,6 +170,8 @@ def test_actions_match_env_scaling(speed_env, torque_env):
 def test_controllers_unwrap_vec_envs(torque_env):
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
+    from agents.model_files import save_vecnormalize_stats
+
     venv = VecNormalize(DummyVecEnv([lambda: _make("DrillEnv/StickSlipTorque-v0")]))
     assert unwrap_env(venv).control_mode == "torque"
     assert StiffPI(venv).kp == StiffPI(torque_env).kp
@@ -313,15 +315,17 @@ def test_sb3_policy_round_trip(tmp_path):
     from stable_baselines3.common.evaluation import evaluate_policy
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
+    from agents.model_files import save_vecnormalize_stats
+
     venv = VecNormalize(DummyVecEnv([lambda: gym.make("DrillEnv/StickSlip-v0", max_episode_steps=50)]))
     model = PPO("MlpPolicy", venv, n_steps=64, batch_size=32, n_epochs=1, seed=0, device="cpu",
                 policy_kwargs={"net_arch": [16, 16]})
     model.learn(256)
     model.save(tmp_path / "model")
-    venv.save(str(tmp_path / "vecnormalize.pkl"))
+    save_vecnormalize_stats(venv, tmp_path / "vecnormalize.npz")
 
     raw_env = gym.make("DrillEnv/StickSlip-v0", max_episode_steps=20)
-    policy = SB3Policy(tmp_path / "model.zip", env=raw_env, vecnormalize_path=tmp_path / "vecnormalize.pkl")
+    policy = SB3Policy(tmp_path / "model.zip", env=raw_env, vecnormalize_path=tmp_path / "vecnormalize.npz")
     assert policy.algo == "PPO" and policy.observes_downhole and policy.supported_control_modes == ("speed",)
     obs, _ = raw_env.reset(seed=0)
     action, state = policy.predict(obs)
