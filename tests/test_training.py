@@ -182,7 +182,8 @@ def test_ppo_smoke_run_writes_outputs(ppo_run):
     log_folder, run = ppo_run
     assert run == log_folder / "ppo" / f"{ENV_NAME}_1"
     for name in (f"{ENV_NAME}.zip", "best_model.zip", "vecnormalize.pkl", "best_vecnormalize.pkl",
-                 "evaluations.npz", "config.yml", "progress.csv", "0.monitor.csv", "1.monitor.csv"):
+                 "vecnormalize.npz", "best_vecnormalize.npz", "evaluations.npz", "config.yml", "progress.csv",
+                 "0.monitor.csv", "1.monitor.csv"):
         assert (run / name).is_file(), name
     assert list(run.glob("events.out.tfevents.*")), "no tensorboard event file"
     assert list((run / "checkpoints").glob("rl_model_*_steps.zip"))
@@ -229,7 +230,7 @@ def test_ppo_smoke_model_in_sb3policy(ppo_run):
 
     _, run = ppo_run
     env = Monitor(gym.make(ENV_ID, max_episode_steps=20))
-    policy = agents.SB3Policy(run / f"{ENV_NAME}.zip", env=env, vecnormalize_path=run / "vecnormalize.pkl")
+    policy = agents.SB3Policy(run / f"{ENV_NAME}.zip", env=env, vecnormalize_path=run / "vecnormalize.npz")
     assert policy.algo == "PPO" and policy.observes_downhole
     mean, _ = evaluate_policy(policy, env, n_eval_episodes=1)
     assert np.isfinite(mean)
@@ -245,7 +246,8 @@ def test_off_policy_smoke_run(tmp_path, algo, cls):
                    env_kwargs=SHORT, eval_freq=100, eval_episodes=1, save_freq=0,
                    log_folder=tmp_path, progress_bar=True, verbose=0)
     assert run == tmp_path / algo / f"{ENV_NAME}_1"
-    for name in (f"{ENV_NAME}.zip", "best_model.zip", "vecnormalize.pkl", "evaluations.npz", "config.yml"):
+    for name in (f"{ENV_NAME}.zip", "best_model.zip", "vecnormalize.pkl", "vecnormalize.npz", "evaluations.npz",
+                 "config.yml"):
         assert (run / name).is_file(), name
     assert list(run.glob("events.out.tfevents.*"))
     assert not (run / "checkpoints").exists()  # save_freq=0
@@ -328,7 +330,7 @@ def test_residual_entry_through_zoo_layer(tmp_path):
     assert hp["residual"] == "z-torque" and hp["residual_scale"] == [0.1, 1.0]
     assert hp["env_kwargs"] == {"control_mode": "torque", "max_episode_steps": 100}
     env = gym.make(sp, control_mode="torque")
-    policy = load_policy(run / "DrillEnv_SetPoint-v0.zip", env, vecnormalize_path=run / "vecnormalize.pkl")
+    policy = load_policy(run / "DrillEnv_SetPoint-v0.zip", env, vecnormalize_path=run / "vecnormalize.npz")
     assert isinstance(policy, ResidualPolicy) and policy.scale.tolist() == [0.1, 1.0]
     obs, _ = env.reset(seed=0)
     assert env.action_space.contains(policy.predict(obs)[0])

@@ -12,7 +12,8 @@
   line, last evaluation return.
 * :class:`SaveVecNormalize` saves the training env's VecNormalize statistics (used as
   ``EvalCallback(callback_on_new_best=...)``: ``best_vecnormalize.pkl`` beside
-  ``best_model.zip``).
+  ``best_model.zip``, and ``best_vecnormalize.npz``, the same statistics as plain arrays:
+  what :class:`agents.SB3Policy` loads without unpickling).
 """
 
 from __future__ import annotations
@@ -61,7 +62,9 @@ class EnvInfoLogger(BaseCallback):
 
 
 class SaveVecNormalize(BaseCallback):
-    """Saves the training env's VecNormalize statistics to ``path`` when called."""
+    """Saves the training env's VecNormalize to ``path`` (a pickle, for resuming training) and
+    its statistics to ``path`` with the suffix ``.npz`` (:func:`agents.model_files.save_vecnormalize_stats`:
+    for loading the policy safely) when called."""
 
     def __init__(self, path: str | Path):
         super().__init__()
@@ -70,7 +73,10 @@ class SaveVecNormalize(BaseCallback):
     def _on_step(self) -> bool:
         vec_normalize = self.model.get_vec_normalize_env()
         if vec_normalize is not None:
+            from agents.model_files import save_vecnormalize_stats
+
             vec_normalize.save(str(self.path))
+            save_vecnormalize_stats(vec_normalize, self.path.with_suffix(".npz"))
         return True
 
 

@@ -20,9 +20,10 @@ From Python, ``train("ppo", "DrillEnv/StickSlip-v0", n_timesteps=20_000)`` retur
 What this adds to RL Zoo (:mod:`training.zoo`): ``--vec-env native`` (all training envs in one
 batch; the same episodes as ``dummy`` for the same seed), also in Optuna trials; the env's
 metrics under ``env/`` in tensorboard (:mod:`training.callbacks`); the run folder
-``{log_folder}/{algo}/{env_id with / -> _}_{n}/`` (``{env}.zip``, ``vecnormalize.pkl``,
-``best_model.zip`` + ``best_vecnormalize.pkl``, ``evaluations.npz``, ``checkpoints/``,
-tensorboard and CSV logs, Monitor files) with the ``config.yml`` that ``training.evaluate``
+``{log_folder}/{algo}/{env_id with / -> _}_{n}/`` (``{env}.zip``, ``vecnormalize.npz`` +
+``.pkl``, ``best_model.zip`` + ``best_vecnormalize.npz`` + ``.pkl``: the statistics as plain
+arrays, loaded without unpickling, and as pickles, for resuming training; ``evaluations.npz``,
+``checkpoints/``, tensorboard and CSV logs, Monitor files) with the ``config.yml`` that ``training.evaluate``
 and ``agents.residual.load_policy`` read; hyperparameter strings read without ``eval``
 (:mod:`training.hparams`); ``--env-kwargs`` merged over the entry's; seeds on an Optuna
 storage (:mod:`training.sweep`); a progress bar whose total is the steps that will run, a
@@ -357,7 +358,10 @@ def train(algo: str, env_id: str, n_timesteps: int | None = None, n_envs: int | 
         torch.set_num_threads(threads_before)
         model.save(str(run_dir / f"{env_name}.zip"))
         if model.get_vec_normalize_env() is not None:
+            from agents.model_files import save_vecnormalize_stats
+
             model.get_vec_normalize_env().save(str(run_dir / "vecnormalize.pkl"))
+            save_vecnormalize_stats(model.get_vec_normalize_env(), run_dir / "vecnormalize.npz")
         returns = [e["r"] for e in model.ep_info_buffer or ()]
         config["result"] = {"status": status, "timesteps": int(model.num_timesteps), "wall_time_s": round(wall_s, 2),
                             "steps_per_s": round(model.num_timesteps / wall_s, 1) if wall_s > 0 else None,

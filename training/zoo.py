@@ -14,7 +14,7 @@ changes only what this project needs:
 * ``vec_env="native"``: the id's native vector env (all envs in one batch,
   :func:`make_native_vec_env`), also inside Optuna trials;
 * the run folder is ``{log_folder}/{algo}/{env_id with / -> _}_{n}/`` with the final model,
-  ``vecnormalize.pkl``, ``best_model.zip`` + ``best_vecnormalize.pkl``, ``evaluations.npz``,
+  ``vecnormalize.npz`` + ``.pkl``, ``best_model.zip`` + ``best_vecnormalize.npz`` + ``.pkl``, ``evaluations.npz``,
   ``checkpoints/`` and the Monitor files in it (``config.yml`` is written by ``training.train``).
 """
 
