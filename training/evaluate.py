@@ -77,6 +77,7 @@ import numpy as np
 import agents
 import drill_env  # noqa: F401  (registers the ids)
 from agents import CONTROLLERS, SB3Policy  # noqa: F401  (SB3Policy: part of this module's namespace)
+from agents.model_files import trust_pickle_files, vecnormalize_beside
 from agents.residual import load_policy, run_config
 from drill_env.metrics import drilling_metrics
 
@@ -291,20 +292,18 @@ def _model_entries(models) -> dict:
     entries = {}
     for path in models or ():
         folder = os.path.dirname(os.path.abspath(path))
-        # train.py saves the best model's statistics beside it as best_vecnormalize.pkl
-        best = os.path.join(folder, "best_vecnormalize.pkl")
-        is_best = os.path.basename(path).startswith("best_model")
-        vecnorm = best if is_best and os.path.exists(best) else os.path.join(folder, "vecnormalize.pkl")
+        # train.py saves the best model's statistics beside it as best_vecnormalize.npz (.pkl)
+        vecnorm = vecnormalize_beside(path)
         name = f"model:{os.path.basename(folder)}/{os.path.splitext(os.path.basename(path))[0]}"
         k = 2
         while name in entries:  # two zips of the same name in folders of the same name
             name = f"{name}#{k}"
             k += 1
         normalized = bool((run_config(path).get("hyperparams") or {}).get("normalize"))
-        if normalized and not os.path.exists(vecnorm):
-            raise ValueError(f"{path}: trained with VecNormalize (config.yml) but {vecnorm} is missing; "
-                             "refusing to run it on unnormalised observations")
-        entries[name] = (path, vecnorm if os.path.exists(vecnorm) else None)
+        if normalized and vecnorm is None:
+            raise ValueError(f"{path}: trained with VecNormalize (config.yml) but no vecnormalize.npz (or .pkl) "
+                             "is beside it; refusing to run it on unnormalised observations")
+        entries[name] = (path, vecnorm)
     return entries
 
 
@@ -987,10 +986,12 @@ def build_parser() -> argparse.ArgumentParser:
                                 description="Benchmark controllers and trained policies on drilling scenarios.")
     p.add_argument("--env", default=DEFAULT_ENV, help=f"env id (default {DEFAULT_ENV})")
     p.add_argument("--model", nargs="+", action="extend", default=[], metavar="ZIP",
-                   help="saved SB3 model zip(s) (vecnormalize.pkl and config.yml beside)")
+                   help="saved SB3 model zip(s) (vecnormalize.npz and config.yml beside)")
     p.add_argument("--latest-run", nargs="+", action="extend", default=[], metavar="PREFIX",
                    help="the best model of the newest run PREFIX_<n> (e.g. logs/ppo/DrillEnv_StickSlip-v0)")
     p.add_argument("--model-group", default="models", metavar="NAME", help="label of the --model group")
+    p.add_argument("--trust-pickle", action="store_true",
+                   help="allow model files that only unpickling can read (it runs any code they hold)")
     p.add_argument("--controllers", nargs="*", default=list(DEFAULT_CONTROLLERS), metavar="NAME",
                    help=f"classical controllers (of {', '.join(sorted(CONTROLLERS))}; none: models only)")
     p.add_argument("--scenario", nargs="+", action="extend", default=[], metavar="KEY=VALUE[,KEY=VALUE...]",
@@ -1045,7 +1046,7 @@ def main(argv=None) -> int:
         parser.error(f"--env {args.env!r}: {exc}")
     stdout = sys.stdout
     try:
-        with contextlib.redirect_stdout(sys.stderr):  # stdout is for the tables / the JSON only
+        with contextlib.redirect_stdout(sys.stderr), trust_pickle_files(args.trust_pickle):  # stdout: tables / JSON
             models = list(args.model) + [latest_run_model(prefix) for prefix in args.latest_run]
             result = benchmark(args.controllers, models, scenarios, duration_s=args.duration_s, out_dir=args.out,
                                seed=args.seed, settle_s=args.settle_s, seeds=args.seeds, env_id=args.env,

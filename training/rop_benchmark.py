@@ -4,7 +4,7 @@
         [--suite rgd-heldout|rgd-nominal] [--formation-route reset-options|config]
         [--baselines centre corner mse-autodriller] [--model ZIP ...] [--seed 0] [--seeds 3]
         [--settle-s 15] [--hold-s 60] [--control-dt-s 0.02] [--autodriller '{"search": "coordinate"}']
-        [--out rop_benchmark/]
+        [--out rop_benchmark/] [--trust-pickle]
 
 Baselines (each on every formation x seed):
 
@@ -71,6 +71,7 @@ import numpy as np
 import drill_env  # noqa: F401  (registers the ids)
 from agents import FixedSpeed
 from agents.autodriller import AutodrillerConfig, MSEAutodriller, window_mse_pa, wob_limit_of
+from agents.model_files import UnsafeFileError, trust_pickle_files
 from drill_env.config import khulief2007
 from drill_env.metrics import LATERAL_SHOCK_THRESHOLD_N, lateral_shocks, stick_slip_severity
 
@@ -300,7 +301,7 @@ def make_agent(name: str, env, autodriller: AutodrillerConfig, model_path: str |
 
         from .evaluate import _model_entries
 
-        # the observation statistics the model was trained with (best_vecnormalize.pkl beside a
+        # the observation statistics the model was trained with (best_vecnormalize.npz beside a
         # best_model.zip); a normalised model without them is refused, never run on raw inputs
         (_, vecnormalize_path), = _model_entries([model_path]).values()
         return load_policy(model_path, env, vecnormalize_path=vecnormalize_path)
@@ -563,6 +564,8 @@ def main(argv=None) -> int:
     p.add_argument("--control-dt-s", type=float, default=CONTROL_DT_S)
     p.add_argument("--autodriller", default="{}", help="JSON dict of AutodrillerConfig fields")
     p.add_argument("--out", default="rop_benchmark")
+    p.add_argument("--trust-pickle", action="store_true",
+                   help="allow model files that only unpickling can read (it runs any code they hold)")
     a = p.parse_args(argv)
     kwargs = json.loads(a.env_kwargs)
     cfg = json.loads(a.autodriller)
@@ -570,10 +573,11 @@ def main(argv=None) -> int:
         if k in cfg:
             cfg[k] = tuple(cfg[k])
     try:
-        benchmark(FORMATION_SUITES[a.suite], a.baselines, a.model, a.env, kwargs, a.formation_route,
-                  range(a.seed, a.seed + a.seeds), a.settle_s, a.hold_s, a.control_dt_s, AutodrillerConfig(**cfg),
-                  a.out, a.suite)
-    except (FormationError, CoverageError) as exc:
+        with trust_pickle_files(a.trust_pickle):
+            benchmark(FORMATION_SUITES[a.suite], a.baselines, a.model, a.env, kwargs, a.formation_route,
+                      range(a.seed, a.seed + a.seeds), a.settle_s, a.hold_s, a.control_dt_s,
+                      AutodrillerConfig(**cfg), a.out, a.suite)
+    except (FormationError, CoverageError, UnsafeFileError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(open(os.path.join(a.out, "summary.md")).read().split("## Per formation")[0])
