@@ -33,6 +33,7 @@ import contextlib
 import io
 import json
 import os
+import pickle
 import pickletools
 import re
 import sys
@@ -156,18 +157,34 @@ def pickled_global(entry) -> tuple[str, str] | None:
     return ref if not strings else None
 
 
+def _arguments_missing(cls, data: dict) -> int:
+    """How many of the algorithm's constructor arguments the file's entries lack (an algorithm
+    saves its arguments as attributes of the same name)."""
+    import inspect
+
+    skip = {"self", "policy", "env", "device", "_init_setup_model"}
+    params = inspect.signature(cls.__init__).parameters.values()
+    return sum(1 for p in params if p.name not in skip and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)
+               and p.name not in data and "_" + p.name not in data)
+
+
 def _policy_class(data: dict, algorithm_classes) -> tuple[type, type]:
     """(algorithm class, policy class) of the file's ``policy_class``, among the algorithms'
-    own policies (``policy_aliases``), in the order given."""
+    own policies (``policy_aliases``).  When several algorithms share the policy (PPO and A2C),
+    the one whose constructor arguments the file holds best, the first in order on a tie."""
     ref = pickled_global(data.get("policy_class"))
     if ref is None:
         raise _NeedsPickle("has a policy_class that is not a plain reference to a class")
+    matches = []
     for cls in algorithm_classes:
         for policy in getattr(cls, "policy_aliases", {}).values():
             if (policy.__module__, policy.__qualname__) == ref:
-                return cls, policy
-    names = ", ".join(cls.__name__ for cls in algorithm_classes)
-    raise _NeedsPickle(f"has the policy class {ref[0]}.{ref[1]}, not one of the SB3 policies of {names}")
+                matches.append((cls, policy))
+                break
+    if not matches:
+        names = ", ".join(cls.__name__ for cls in algorithm_classes)
+        raise _NeedsPickle(f"has the policy class {ref[0]}.{ref[1]}, not one of the SB3 policies of {names}")
+    return min(matches, key=lambda match: _arguments_missing(match[0], data))
 
 
 def described_box(entry):
@@ -214,12 +231,62 @@ def _no_learning(_progress_remaining: float) -> float:
     return 0.0
 
 
+#: opcodes of a pickle that only builds containers of plain values and names classes (no call)
+_DATA_OPS = _FRAMING_OPS | _STRING_OPS | {
+    "MARK", "GET", "BINGET", "LONG_BINGET", "NONE", "NEWTRUE", "NEWFALSE", "INT", "BININT", "BININT1", "BININT2",
+    "LONG", "LONG1", "LONG4", "FLOAT", "BINFLOAT", "EMPTY_DICT", "DICT", "SETITEM", "SETITEMS", "EMPTY_LIST", "LIST",
+    "APPEND", "APPENDS", "EMPTY_TUPLE", "TUPLE", "TUPLE1", "TUPLE2", "TUPLE3", "GLOBAL", "STACK_GLOBAL"}
+
+
+def _torch_classes() -> dict:
+    """The classes a ``policy_kwargs`` pickle may name: torch's activations and optimizers."""
+    import torch
+
+    out = {}
+    for module, base in ((torch.nn, torch.nn.Module), (torch.optim, torch.optim.Optimizer)):
+        for obj in vars(module).values():
+            if isinstance(obj, type) and issubclass(obj, base) and obj is not base and \
+                    (base is torch.optim.Optimizer or obj.__module__ == "torch.nn.modules.activation"):
+                out[(obj.__module__, obj.__qualname__)] = obj
+    return out
+
+
+class _NamesOnly(pickle.Unpickler):
+    """Resolves only the classes of :func:`_torch_classes` (nothing is imported)."""
+
+    def find_class(self, module, name):
+        cls = _torch_classes().get((module, name))
+        if cls is None:
+            raise _NeedsPickle(f"has policy_kwargs that name {module}.{name}, not a torch activation or optimizer")
+        return cls
+
+
+def _data_pickle(entry):
+    """The value of a ``":serialized:"`` entry whose pickle only builds dicts, lists, tuples and
+    plain values and names torch activations or optimizers (checked opcode by opcode before
+    anything is decoded: no call, no object construction); else :class:`_NeedsPickle`."""
+    try:
+        blob = base64.b64decode(entry[":serialized:"], validate=True)
+        names = {op.name for op, _, _ in pickletools.genops(blob)}
+    except Exception:  # noqa: BLE001 - malformed: not data
+        raise _NeedsPickle("has policy_kwargs that are not a readable pickle") from None
+    if not names <= _DATA_OPS:
+        raise _NeedsPickle(f"has policy_kwargs that need code to rebuild ({', '.join(sorted(names - _DATA_OPS))})")
+    try:
+        return _NamesOnly(io.BytesIO(blob)).load()
+    except (pickle.UnpicklingError, TypeError, AttributeError, IndexError, EOFError, ValueError):
+        raise _NeedsPickle("has policy_kwargs that are not a readable pickle") from None
+
+
 def _policy_kwargs(data: dict) -> dict:
     """The file's ``policy_kwargs`` as SB3's ``load`` uses them (stored device dropped, the
-    pre-1.8 ``net_arch=[dict(...)]`` form unwrapped); Python objects in them need unpickling."""
+    pre-1.8 ``net_arch=[dict(...)]`` form unwrapped); pickled ones (torch classes in them)
+    decoded by :func:`_data_pickle`."""
     kwargs = data.get("policy_kwargs") or {}
-    if not isinstance(kwargs, dict) or ":serialized:" in kwargs:
-        raise _NeedsPickle("has policy_kwargs that hold Python objects (classes, functions)")
+    if isinstance(kwargs, dict) and ":serialized:" in kwargs:
+        kwargs = _data_pickle(kwargs)
+    if not isinstance(kwargs, dict):
+        raise ValueError(f"policy_kwargs must be a mapping, got {type(kwargs).__name__}")
     kwargs = dict(kwargs)
     kwargs.pop("device", None)
     net_arch = kwargs.get("net_arch")

@@ -97,8 +97,8 @@ class SB3Policy:
         always says: ``deterministic=True`` unless told otherwise).
     algo : str or SB3 algorithm class, optional
         "PPO", "SAC", "TD3", "A2C", "DDPG" (or "TQC", "TRPO", ... with sb3-contrib).  By
-        default each is tried in that order and the first whose policy class is the file's
-        is kept.
+        default the one whose policies include the file's policy class (of two that share
+        it, PPO and A2C, the one whose arguments the file holds; TD3 before DDPG).
     device : str
         Torch device for the policy (default "cpu").
     allow_pickle : bool, optional
@@ -114,8 +114,7 @@ class SB3Policy:
     Attributes
     ----------
     model : the loaded SB3 policy (a ``BasePolicy``: its ``predict`` is the algorithm's)
-    algo : the algorithm's class name (the first of ``algo``'s candidates whose policies
-        include the file's policy class)
+    algo : the algorithm's class name
     observes_downhole : bool
         True when the policy's observation holds downhole signals (``observe="full"``:
         bit speed, TOB, WOB; or the telemetry channel), from ``env`` when given, else from

@@ -220,6 +220,22 @@ def test_crafted_policy_class_is_refused_without_running(tmp_path):
     assert not marker.exists()
 
 
+def test_policy_kwargs_pickles_are_read_as_data_only(tmp_path):
+    """policy_kwargs naming torch classes (activation_fn=nn.Tanh) load without unpickling; any
+    call in the pickle, or a name outside torch's activations and optimizers, is refused."""
+    import torch
+
+    marker = tmp_path / "pwned_kwargs"
+    reference = PPO.load(SETPOINT, device="cpu")
+    plain = dict(reference.policy_kwargs, activation_fn=torch.nn.Tanh, optimizer_class=torch.optim.Adam)
+    policy = SB3Policy(_crafted_zip(tmp_path, SETPOINT, policy_kwargs=plain))
+    assert policy.model.activation_fn is torch.nn.Tanh
+    for bad in (dict(plain, activation_fn=_Payload(marker)), dict(plain, activation_fn=os.system)):
+        with pytest.raises(UnsafeFileError, match="policy_kwargs"):
+            SB3Policy(_crafted_zip(tmp_path, SETPOINT, policy_kwargs=bad))
+    assert not marker.exists()
+
+
 def test_custom_policy_class_loads_only_with_the_opt_in(tmp_path, monkeypatch):
     """A user's own policy class needs unpickling: refused by default, loaded by SB3's load
     with ``allow_pickle=True`` or the environment variable the CLIs' --trust-pickle set."""
@@ -383,3 +399,30 @@ def test_rop_benchmark_refuses_a_crafted_model_in_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert code == 2 and "policy_class" in err and "--trust-pickle" in err and len(err.splitlines()) == 1, err
     assert not marker.exists()
+
+
+# --------------------------------------------------------------------------- every algorithm
+def _algorithms():
+    import sb3_contrib
+    import stable_baselines3 as sb3
+
+    return [("PPO", sb3.PPO, {}), ("A2C", sb3.A2C, {}), ("SAC", sb3.SAC, {"buffer_size": 100}),
+            ("TD3", sb3.TD3, {"buffer_size": 100}), ("TD3", sb3.DDPG, {"buffer_size": 100}),
+            ("TQC", sb3_contrib.TQC, {"buffer_size": 100}), ("TRPO", sb3_contrib.TRPO, {}),
+            ("PPO", sb3.PPO, {"use_sde": True})]
+
+
+@pytest.mark.parametrize("expected, cls, kwargs", _algorithms(),
+                         ids=[f"{c.__name__}{'-sde' if k.get('use_sde') else ''}" for _, c, k in _algorithms()])
+def test_every_algorithm_loads_as_its_own_load(tmp_path, expected, cls, kwargs):
+    """A saved model of each algorithm (untrained: the weights are what they are) acts as its
+    ``cls.load`` does, bit for bit, and is named as SB3's load in turn names it (DDPG's zips
+    are TD3's: the same policy, TD3 tried first)."""
+    model = cls("MlpPolicy", DummyVecEnv([lambda: _BoxEnv(5)]), seed=0, device="cpu",
+                policy_kwargs={"net_arch": [8, 8]}, **kwargs)
+    model.save(tmp_path / "model")
+    policy = SB3Policy(tmp_path / "model.zip")
+    assert policy.algo == expected
+    obs = _observations(5)
+    np.testing.assert_array_equal(policy.predict(obs)[0],
+                                  cls.load(tmp_path / "model.zip", device="cpu").predict(obs, deterministic=True)[0])
