@@ -1,4 +1,4 @@
-"""Saved models read as data: nothing from the file is unpickled unless the caller trusts it.
+"""Saved models read as data: no code from the file runs unless the caller trusts it.
 
 An SB3 ``.zip`` holds a JSON file ``data`` in which some entries are cloudpickle blobs
 (``":serialized:"``: the policy class, the schedules, the spaces, buffers), and the weights
@@ -10,12 +10,14 @@ whatever code the file names, so a model downloaded from anywhere could run anyt
   the JSON (shape, dtype, bounds as text; the env's spaces when the file's cannot be read).
   The policy class is the one ``policy_class`` names, accepted only when its blob is a bare
   reference (checked opcode by opcode with :mod:`pickletools`, never executed) to one of the
-  SB3 algorithms' own policy classes.
+  SB3 algorithms' own policy classes; pickled ``policy_kwargs`` (``activation_fn=nn.Tanh``,
+  A2C's ``optimizer_class``) are decoded only when their opcodes build nothing but containers
+  of plain values and name torch activations or optimizers (no call, no import).
 * :func:`save_vecnormalize_stats` / :func:`load_vecnormalize_stats`: VecNormalize statistics
   as ``.npz`` (``np.load(allow_pickle=False)``); :class:`ObsNormalization` normalises
   observations as ``VecNormalize.normalize_obs`` does, bit for bit.
-* A file that cannot be read this way (a custom policy class, ``policy_kwargs`` holding Python
-  objects, a ``vecnormalize.pkl``) is refused with :class:`UnsafeFileError` unless the caller
+* A file that cannot be read this way (a custom policy class or features extractor, a
+  ``vecnormalize.pkl``) is refused with :class:`UnsafeFileError` unless the caller
   opts in: ``allow_pickle=True``, the CLIs' ``--trust-pickle``, or the environment variable
   :data:`TRUST_PICKLE_ENV` set to ``1`` (what ``--trust-pickle`` sets for its worker
   processes).  Then the file is unpickled (SB3's ``cls.load``, ``pickle.load``).

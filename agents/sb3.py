@@ -104,8 +104,8 @@ class SB3Policy:
     allow_pickle : bool, optional
         The model is read as data (:mod:`agents.model_files`: the JSON's plain entries, the
         weights with ``torch.load(weights_only=True)``); nothing in the file is unpickled.  A
-        file that only unpickling can read (a custom policy class, ``policy_kwargs`` holding
-        Python objects, a pickled ``VecNormalize``) raises
+        file that only unpickling can read (a custom policy class or features extractor, a
+        pickled ``VecNormalize``) raises
         :class:`~agents.model_files.UnsafeFileError` unless ``allow_pickle=True``, which
         runs whatever code the file holds: only for files you trust.  None (the default):
         the environment variable ``DRILL_ENV_TRUST_PICKLE=1`` (set by the CLIs'
