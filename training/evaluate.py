@@ -623,7 +623,7 @@ def _group_stats(rows: list[dict]) -> dict:
     rpm_err = [abs(r["rpm_error"]) for r in done if math.isfinite(r["rpm_error"])]
     wob_err = [abs(r["wob_error_n"]) for r in done if math.isfinite(r["wob_error_n"])]
     return {
-        "runs": len(rows), "completed": len(done),
+        "runs": len(rows), "completed": len(done), "ran": sum(1 for r in rows if r["status"] == OK or r["status"] in FAILED),
         "twist_offs": sum(1 for r in rows if r["status"] == TWIST_OFF),
         "failures": sum(1 for r in rows if r["status"] in FAILED),
         "no_stable_gain": sum(1 for r in rows if r["status"] == NO_GAIN),
@@ -747,7 +747,7 @@ def summary_lines(summary: dict) -> list[str]:
     for c, a in summary["aggregate"].items():
         good = a["scenarios_ssi_below_0_2"]
         line = (f"{c}: SSI < {SSI_GOOD} in {len(good)}/{a['n_scenarios']} scenarios; twist-offs {a['twist_offs']}/"
-                f"{a['runs']} runs")
+                f"{a['ran']} runs that ran")
         if a["failures"] > a["twist_offs"]:
             line += f", other terminations {a['failures'] - a['twist_offs']}"
         if a["no_stable_gain"]:
@@ -801,7 +801,7 @@ def per_scenario_markdown(summary: dict) -> str:
                  _ci(p["mean_ssi"], p["mean_ssi_ci"]), _f(p["stick_fraction"]),
                  f"{_f(p['mean_surface_rpm'], 1)} ({_f(p['target_rpm'], 1)})", _f(p["mean_bit_rpm"], 1),
                  f"{_f(p['mean_wob_n'] / 1e3, 1)} ({_f(p['target_wob_n'] / 1e3, 1)})",
-                 f"{p['twist_offs']}/{p['runs']}", _f(p["rop_mean_m_per_h"], 2), _curable(p), _note(p)]
+                 f"{p['twist_offs']}/{p['ran']}", _f(p["rop_mean_m_per_h"], 2), _curable(p), _note(p)]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -817,7 +817,7 @@ def aggregate_markdown(summary: dict) -> str:
         cm = a["common"]
         cells = [c, str(a["runs"]), _ci(a["median_ssi"], a["median_ssi_ci"]), _ci(a["mean_ssi"], a["mean_ssi_ci"]),
                  f"{_ci(cm['median_ssi'], cm['median_ssi_ci'])} ({cm['n_scenarios']})", _f(a["stick_fraction"]), _f(a["max_abs_rpm_error"], 2), _f(a["max_abs_wob_error_n"] / 1e3, 2),
-                 f"{a['twist_offs']}/{a['runs']}", f"{len(a['scenarios_no_stable_gain'])}/{a['n_scenarios']} scen.",
+                 f"{a['twist_offs']}/{a['ran']}", f"{len(a['scenarios_no_stable_gain'])}/{a['n_scenarios']} scen.",
                  f"{a.get('skipped', 0)}/{a['runs']}", _f(a["rop_mean_m_per_h"], 2)]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"

@@ -303,9 +303,16 @@ def load_schedule_policy(folder: str):
 
 
 # -------------------------------------------------------------------------- training
+INIT_GAINS = (3.0, 0.9)
+"""The initial policy's mean action: Z = 3 zeta, kp = 0.9 kp_max, no trim (near the searched gains of
+most strings, so that training starts from a working Z-Torque)."""
+
+
 def train(timesteps: int = 1_500_000, n_envs: int = 64, seed: int = 0, out: str = "models/schedule_SetPoint-v1",
-          eval_every: int = 100_000, minutes: float | None = 45.0, log=print) -> dict:
-    """Train (see the module docstring); returns the training record (also in schedule.json)."""
+          eval_every: int = 100_000, minutes: float | None = 45.0, log=print, init_gains=INIT_GAINS) -> dict:
+    """Train (see the module docstring); returns the training record (also in schedule.json).
+    ``init_gains``: (Z / zeta, kp / kp_max) of the initial policy's mean action (the bias of its
+    action layer), or None for SB3's (action 0: Z = 5.7 zeta, kp = 0.35 kp_max)."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
@@ -322,7 +329,12 @@ def train(timesteps: int = 1_500_000, n_envs: int = 64, seed: int = 0, out: str 
                  clip_range=0.2, ent_coef=0.0, max_grad_norm=0.5)
     model = PPO("MlpPolicy", venv, seed=seed, verbose=0, device="cpu",
                 policy_kwargs=dict(net_arch=net_arch, log_std_init=-0.7, activation_fn=torch.nn.Tanh), **hyper)
-    record = {"env_id": ENV_ID, "hold_s": HOLD_S, "history": HISTORY, "net_arch": net_arch, "seed": seed,
+    if init_gains is not None:
+        from agents.gain_schedule import action_of_gains
+
+        with torch.no_grad():
+            model.policy.action_net.bias.copy_(torch.as_tensor(action_of_gains(*init_gains), dtype=torch.float32))
+    record = {"env_id": ENV_ID, "init_gains": None if init_gains is None else list(init_gains), "hold_s": HOLD_S, "history": HISTORY, "net_arch": net_arch, "seed": seed,
               "n_envs": n_envs, "ppo": hyper, "distribution": asdict(TrainingDistribution()),
               "reward": asdict(ScheduleReward()), "validation": val_scen, "evaluations": [],
               "numerics": numerics_record()}
@@ -381,6 +393,9 @@ def main(argv=None) -> int:
     p.add_argument("--out", default="models/schedule_SetPoint-v1")
     p.add_argument("--eval-every", type=int, default=100_000)
     p.add_argument("--minutes", type=float, default=45.0, help="stop after this much wall time (default 45)")
+    p.add_argument("--init-gains", type=float, nargs=2, default=list(INIT_GAINS), metavar=("Z_OVER_ZETA", "KP_OVER_KP_MAX"),
+                   help="the initial policy's gains (default 3 0.9)")
+    p.add_argument("--no-init-gains", action="store_true", help="start from SB3's initial policy (action 0)")
     args = p.parse_args(argv)
     for name in ("timesteps", "n_envs", "eval_every"):
         if getattr(args, name) < 1:
@@ -390,7 +405,11 @@ def main(argv=None) -> int:
     if not (math.isfinite(args.minutes) and args.minutes > 0):
         p.error(f"--minutes must be > 0, got {args.minutes}")
     log = lambda *a: print(*a, file=sys.stderr, flush=True)  # noqa: E731
-    rec = train(args.timesteps, args.n_envs, args.seed, args.out, args.eval_every, args.minutes, log)
+    z, kp = args.init_gains
+    if not (math.isfinite(z) and 1.0 <= z <= 32.0 and math.isfinite(kp) and 0.125 <= kp <= 1.0):
+        p.error(f"--init-gains must be Z/zeta in [1, 32] and kp/kp_max in [0.125, 1], got {args.init_gains}")
+    rec = train(args.timesteps, args.n_envs, args.seed, args.out, args.eval_every, args.minutes, log,
+                None if args.no_init_gains else (z, kp))
     print(json.dumps({"timesteps": rec["timesteps"], "wall_s": rec["wall_s"],
                       "best": min((e["mean_ssi"] for e in rec["evaluations"]), default=None)}))
     return 0
