@@ -1059,8 +1059,17 @@ def benchmark(controllers=DEFAULT_CONTROLLERS, models=(), scenarios=None, durati
                 if not done:
                     log(f"{scenario.name}: {m} completed no run; no operating-point rows")
                     continue
-                op = scenario.with_set_points(float(np.mean([r["mean_surface_rpm"] for r in done])),
-                                              float(np.mean([r["mean_wob_n"] for r in done])))
+                rpm_op = float(np.mean([r["mean_surface_rpm"] for r in done]))
+                wob_op = float(np.mean([r["mean_wob_n"] for r in done]))
+                # the env's set-point ranges bound a reset option: under the v0 law the mean WOB at
+                # the bit is the command + k_f x0, above the range when the policy commands its top
+                (rpm_lo, rpm_hi), (wob_lo, wob_hi) = _set_point_ranges(env_id)
+                clipped = (min(max(rpm_op, rpm_lo), rpm_hi), min(max(wob_op, wob_lo), wob_hi))
+                if clipped != (rpm_op, wob_op):
+                    log(f"{scenario.name}: {m}'s operating point {rpm_op:.1f} rpm / {wob_op / 1e3:.1f} kN (at the bit) "
+                        f"is outside the env's set points; the @policy-op runs use {clipped[0]:.1f} rpm / "
+                        f"{clipped[1] / 1e3:.1f} kN")
+                op = scenario.with_set_points(*clipped)
                 for s in seed_list:
                     for c in op_controllers:
                         add(c + suffix, "classical", c, op, s, env_id, op_of=m)
@@ -1084,6 +1093,16 @@ def benchmark(controllers=DEFAULT_CONTROLLERS, models=(), scenarios=None, durati
     if out_dir is not None:
         write_reports(result, all_traces, out_dir)
     return result
+
+
+def _set_point_ranges(env_id: str) -> tuple[tuple[float, float], tuple[float, float]]:
+    """(rpm range, WOB range in N) that the env accepts as set points (reset options)."""
+    env = gym.make(env_id)
+    try:
+        u = env.unwrapped
+        return tuple(float(x) for x in u.rpm_range), tuple(float(x) for x in u.wob_range_n)
+    finally:
+        env.close()
 
 
 def _searched_gains_table(controllers, env_id: str, scenarios, table: str | None, out_dir: str | None,
