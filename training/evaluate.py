@@ -1086,13 +1086,24 @@ def benchmark(controllers=DEFAULT_CONTROLLERS, models=(), scenarios=None, durati
                          "duration_s": duration_s, "settle_s": settle_s, "seeds": seed_list,
                          "n_scenarios": len(scenarios), "scenarios": [s.to_json() for s in scenarios],
                          "bootstrap": {"n": N_BOOT, "seed": BOOT_SEED, "level": 0.95}, "batched": bool(batched),
-                         "gains_table": gains_table, "numerics": numerics_record(),
-                         "model_paths": {m: p for m, (p, _) in model_paths.items()}, "schedules": schedule_paths,
+                         "gains_table": _repo_relative(gains_table), "numerics": numerics_record(),
+                         "model_paths": {m: _repo_relative(p) for m, (p, _) in model_paths.items()},
+                         "schedules": {k: _repo_relative(v) for k, v in schedule_paths.items()},
                          **({"batch_groups": describe_groups(batch_groups)} if batched else {})},
               "wall_s": time.perf_counter() - t_start}
     if out_dir is not None:
         write_reports(result, all_traces, out_dir)
     return result
+
+
+def _repo_relative(path: str | None) -> str | None:
+    """``path`` relative to the repository when it lies inside it (a results.json then names the
+    files it used portably), else as given."""
+    if path is None:
+        return None
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    full = os.path.abspath(path)
+    return os.path.relpath(full, root) if full.startswith(root + os.sep) else path
 
 
 def _set_point_ranges(env_id: str) -> tuple[tuple[float, float], tuple[float, float]]:

@@ -78,8 +78,14 @@ def rerun_evaluate(config: dict, row: dict) -> dict:
     from .evaluate import (SCHEDULED, SEARCHED, RunSpec, _model_entries, _model_env, execute)
     from .suites import Scenario
 
+    from dataclasses import replace
+
+    from .suites import SCENARIO_KEYS
+
     scenarios = {s["name"]: Scenario(**s) for s in config["scenarios"]}
-    scenario = scenarios[row["scenario_name"]]
+    # the row's own string and set points (an @policy-op row runs at the policy's operating point)
+    values = {k: (row[k] if k == "initial_state" else float(row[k])) for k in SCENARIO_KEYS}
+    scenario = replace(scenarios[row["scenario_name"]], **values)
     label = row["controller"]
     d, st = scenario.timing(float(config["duration_s"]), float(config["settle_s"]))
     env_id = config["env_id"]
@@ -94,8 +100,10 @@ def rerun_evaluate(config: dict, row: dict) -> dict:
         mid, mkw = _model_env(path)
         spec = RunSpec(label, "model", model, scenario, int(row["seed"]), d, st, mid, mkw, path, vecnorm, pure=base)
     else:
-        kwargs = {"table": _path(config["gains_table"])} if label == SEARCHED else {}
-        spec = RunSpec(label, "classical", label, scenario, int(row["seed"]), d, st, env_id, controller_kwargs=kwargs)
+        name, _, op_of = label.partition("@policy-op")
+        kwargs = {"table": _path(config["gains_table"])} if name == SEARCHED else {}
+        spec = RunSpec(label, "classical", name, scenario, int(row["seed"]), d, st, env_id, controller_kwargs=kwargs,
+                       operating_point_of=row.get("operating_point_of") or None)
     new, _ = execute(spec)
     return new
 
