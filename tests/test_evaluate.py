@@ -409,3 +409,17 @@ def test_batched_policy_rows_equal_the_per_scenario_rows():
     base = [(a, b) for a, b in zip(ref["rows"], out["rows"]) if a["controller"].endswith(":base")]
     assert base
     _assert_same_rows([a for a, _ in base], [b for _, b in base], rel=1e-9)  # no network: round-off only
+
+
+def test_a_scenario_the_env_refuses_stops_the_benchmark_before_any_run(tmp_path):
+    """Issue 25 item 3: every scenario is checked against the env's own limits first."""
+    import pytest
+
+    from training.evaluate import benchmark
+    from training.suites import Scenario
+
+    ran = []
+    with pytest.raises(ValueError, match="rpm=900.*nothing was run"):
+        benchmark(["fixed-speed"], scenarios=[Scenario("ok"), Scenario("rpm=900", rpm=900.0)], seeds=1,
+                  duration_s=2.0, settle_s=1.0, out_dir=str(tmp_path / "out"), log=ran.append)
+    assert not ran and not (tmp_path / "out").exists()

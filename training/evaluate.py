@@ -953,6 +953,7 @@ def benchmark(controllers=DEFAULT_CONTROLLERS, models=(), scenarios=None, durati
         raise ValueError("nothing to benchmark: give --controllers and/or --model")
     model_envs = {m: _model_env(p) for m, (p, _) in model_paths.items()}
 
+    _check_scenarios(env_id, scenarios)  # before the first run: a completed run is never lost to a bad scenario
     gains_table = _searched_gains_table(controllers, env_id, scenarios, gains_table, out_dir, log)
     physical_limit = scenario_limits(env_id, scenarios)
     specs = []
@@ -1094,6 +1095,20 @@ def benchmark(controllers=DEFAULT_CONTROLLERS, models=(), scenarios=None, durati
     if out_dir is not None:
         write_reports(result, all_traces, out_dir)
     return result
+
+
+def _check_scenarios(env_id: str, scenarios) -> None:
+    """ValueError naming the first scenario whose set points the env refuses (its own limits)."""
+    env = gym.make(env_id)
+    try:
+        params = env.unwrapped.params
+        for sc in scenarios:
+            try:
+                params.check_set_points("rpm", sc.rpm, "wob_n", sc.wob_n)
+            except ValueError as exc:
+                raise ValueError(f"scenario {sc.name!r}: {exc} (on {env_id}); nothing was run") from None
+    finally:
+        env.close()
 
 
 def _repo_relative(path: str | None) -> str | None:
