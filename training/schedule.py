@@ -14,14 +14,14 @@ Reward per agent step (the bit speed is privileged: the reward uses it, the poli
 observe it)::
 
     r = - mean_hold |w_bit - w_set| / w_set                               (stick-slip)
-        - 20 max(0, |e| - 1.5 rpm) / w_set                                (holding the speed set point)
+        - max(0, |mean_hold(w_surface) - w_set| - 2 rpm) / w_set          (holding the speed set point)
         - 0.05 |trim| / 0.15                                              (using the WOB trim)
         - (agent steps left + 1), once, at a twist-off or divergence
 
-with e the surface speed's error from its set point, averaged over each hold and smoothed
-with a 10 s time constant (the benchmark requires the mean over its window within 2 rpm: a
-first training with a 1 s mean, weight 1 and 2 rpm, bought its wins at low rpm with the top
-drive 3-6 rpm fast).  gamma 0.95 per 1 s step: a horizon of 20 s, two stick-slip periods of a 3500 m string.  Model
+This tracking term is too weak: the shipped schedule, trained with it, runs the top drive 3-6
+rpm fast at low set points, where that lowers stick-slip (docs/benchmark.md); a version with
+weight 20 beyond 1.5 rpm on a 10 s mean did not learn to suppress stick-slip at all (validation
+mean SSI 0.70 after 300k steps).  gamma 0.95 per 1 s step: a horizon of 20 s, two stick-slip periods of a 3500 m string.  Model
 selection: every ``--eval-every`` agent steps the deterministic policy runs a fixed set of
 validation scenarios (drawn once from the training distribution with seed 12345, never the
 held-out suite) and the policy of the lowest mean SSI over 20-60 s is kept
@@ -75,9 +75,8 @@ class ScheduleReward:
     """The reward's weights (see the module docstring)."""
 
     stick_slip: float = 1.0
-    tracking: float = 20.0
-    tracking_tolerance_rpm: float = 1.5
-    tracking_time_constant_s: float = 10.0
+    tracking: float = 1.0
+    tracking_tolerance_rpm: float = 2.0
     wob_trim: float = 0.05
     twist_off: float = 1.0
 
@@ -127,7 +126,6 @@ def make_schedule_vec_env(n_envs: int = 64, seed: int = 0, distribution: Trainin
             self.w_min = np.full(n_envs, np.inf)
             self.w_sum = np.zeros(n_envs)
             self.w_count = np.zeros(n_envs, dtype=np.int64)
-            self.speed_error = np.zeros(n_envs)
             self._actions = None
             self.episodes_done = 0
 
@@ -146,7 +144,6 @@ def make_schedule_vec_env(n_envs: int = 64, seed: int = 0, distribution: Trainin
                 self.loop.start([r], sc["pipe_length_m"], sc["rpm"], sc["wob_n"], np.zeros(N_ACTIONS))
                 self.hold_index[r] = 0
                 self.w_max[r], self.w_min[r], self.w_sum[r], self.w_count[r] = -np.inf, np.inf, 0.0, 0
-                self.speed_error[r] = 0.0
 
         def reset(self):
             self.env_obs = None
@@ -195,11 +192,7 @@ def make_schedule_vec_env(n_envs: int = 64, seed: int = 0, distribution: Trainin
             self.env_obs = obs
             c = np.maximum(count, 1.0)
             w_set = np.array([sc["rpm"] * RPM for sc in self.scenario])
-            # the mean speed error, smoothed over ~10 s (a 1 s mean swings with the stick-slip
-            # cycle; the benchmark holds the mean over its window within 2 rpm)
-            blend = 1.0 - math.exp(-HOLD_S / reward.tracking_time_constant_s)
-            self.speed_error += blend * (top / c - w_set - self.speed_error)
-            track = np.maximum(np.abs(self.speed_error) - reward.tracking_tolerance_rpm * RPM, 0.0) / w_set
+            track = np.maximum(np.abs(top / c - w_set) - reward.tracking_tolerance_rpm * RPM, 0.0) / w_set
             trim = np.abs(np.clip(self._actions[:, 2], -1.0, 1.0))
             rewards = -(reward.stick_slip * ss / c + reward.tracking * track + reward.wob_trim * trim)
             self.hold_index += 1
