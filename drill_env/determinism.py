@@ -185,7 +185,8 @@ def numerics_record() -> dict:
         "packages": {name: _version(name) for name in ("drill_env", "numpy", "scipy", "numba", "gymnasium",
                                                         "stable_baselines3", "sb3_contrib", "torch",
                                                         "threadpoolctl")},
-        "blas": blas,
+        "blas": blas,  # the process's pools as set; the model builders run on one thread regardless
+        "model_construction_blas_threads": 1,
         "thread_variables": {name: os.environ.get(name) for name in THREAD_VARIABLES},
     }
     torch = sys.modules.get("torch")

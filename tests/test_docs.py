@@ -602,3 +602,14 @@ def test_wheel_carries_the_package_files(tmp_path):
     metadata = zipfile.ZipFile(wheel).read(next(n for n in names if n.endswith(".dist-info/METADATA"))).decode()
     assert "License" in metadata and "MIT" in metadata
     assert "## Quick start" in metadata
+
+
+def test_readme_results_are_the_shipped_benchmark():
+    """The README's set-point tables are ``python -m training.report``'s output for the shipped
+    benchmark (whose rows tests/test_shipped_rows.py re-runs)."""
+    from training.report import DEFAULT, aggregate_table, paired_table
+
+    result = json.loads((ROOT / DEFAULT).read_text())
+    readme = (ROOT / "README.md").read_text()
+    for table in (paired_table(result), aggregate_table(result)):
+        assert table.strip() in readme, "README.md: regenerate its tables with python -m training.report"

@@ -62,6 +62,46 @@ def pair_ratio(a: float, b: float, tie_floor: float = TIE_FLOOR) -> float:
     return a / b if b > 0 else (1.0 if a == 0 else math.inf)
 
 
+SPEED_TOLERANCE_RPM = 2.0
+"""The benchmark's speed tolerance: the mean surface speed over the window within 2 rpm of the set point."""
+
+
+def _rpm_error(row: dict) -> float:
+    v = row.get("rpm_error")
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        return math.nan
+    return v
+
+
+def median_ci_by_cluster(values, clusters, level: float = 0.95, seed: int = BOOT_SEED) -> tuple[float, float, float]:
+    """(median, low, high) with the interval of a cluster bootstrap: whole clusters (scenarios)
+    resampled with replacement (``scipy.stats.bootstrap`` over cluster indices, percentile), so
+    that nearly repeated seeds of one scenario do not count as independent evidence."""
+    from scipy.stats import bootstrap
+
+    x = np.asarray(values, dtype=float)
+    if x.size == 0:
+        return math.nan, math.nan, math.nan
+    finite = x[np.isfinite(x)]
+    big = (float(finite.max()) if finite.size else 1.0) * 10.0 + 1.0
+    y = np.where(np.isinf(x), big, x)
+    names = list(dict.fromkeys(clusters))
+    groups = [y[[i for i, c in enumerate(clusters) if c == n]] for n in names]
+    med = float(np.median(y))
+    if len(groups) < 2:
+        return med, med, med
+
+    def stat(idx):
+        return float(np.median(np.concatenate([groups[int(i)] for i in idx])))
+
+    res = bootstrap((np.arange(len(groups)),), stat, n_resamples=N_RESAMPLES, confidence_level=level,
+                    method="percentile", random_state=np.random.default_rng(seed), vectorized=False)
+    back = lambda v: math.inf if v >= big else float(v)  # noqa: E731
+    return back(med), back(res.confidence_interval.low), back(res.confidence_interval.high)
+
+
 def outcome(ratio: float) -> str:
     return "win" if ratio < WIN_RATIO else ("loss" if ratio > LOSS_RATIO else "tie")
 
@@ -105,7 +145,8 @@ def paired_comparison(rows: list[dict], controller: str, reference: str, curable
             continue
         ratio = pair_ratio(a, b)
         pairs.append({"scenario": scenario, "seed": seed, "ssi": a, "ssi_reference": b, "ratio": ratio,
-                      "outcome": outcome(ratio)})
+                      "outcome": outcome(ratio), "rpm_error": _rpm_error(both[controller]),
+                      "rpm_error_reference": _rpm_error(both[reference])})
     out = {"controller": controller, "reference": reference, "pairs": len(pairs), "left_out": left_out,
            "tie_floor": TIE_FLOOR, "win_ratio": WIN_RATIO, "loss_ratio": LOSS_RATIO}
     for kind, key in (("win", "wins"), ("tie", "ties"), ("loss", "losses")):
@@ -113,7 +154,18 @@ def paired_comparison(rows: list[dict], controller: str, reference: str, curable
     out["failures"] = sum(math.isinf(p["ssi"]) for p in pairs)
     out["reference_failures"] = sum(math.isinf(p["ssi_reference"]) for p in pairs)
     med, lo, hi = median_ci([p["ratio"] for p in pairs])
-    out.update(median_ratio=med, median_ratio_ci=[lo, hi])
+    out.update(median_ratio=med, median_ratio_ci=[lo, hi],
+               median_ratio_ci_by_scenario=list(median_ci_by_cluster([p["ratio"] for p in pairs],
+                                                                     [p["scenario"] for p in pairs])[1:]))
+    # the speed set point is part of the task: a pair where the controller's mean surface speed is
+    # more than SPEED_TOLERANCE_RPM off is not a fair win
+    off = [p for p in pairs if abs(p["rpm_error"]) > SPEED_TOLERANCE_RPM]
+    within = [p for p in pairs if abs(p["rpm_error"]) <= SPEED_TOLERANCE_RPM]
+    out["speed_violations"] = len(off)
+    out["within_speed_limit"] = {"pairs": len(within), "wins": sum(p["outcome"] == "win" for p in within),
+                                 "ties": sum(p["outcome"] == "tie" for p in within),
+                                 "losses": sum(p["outcome"] == "loss" for p in within)}
+    out["wins_off_speed"] = sum(p["outcome"] == "win" for p in off)
     for name, floor in (("reference_above_0_2", 0.2), ("reference_above_0_5", 0.5)):
         sub = [p for p in pairs if p["ssi_reference"] > floor]
         m, l, h = median_ci([p["ratio"] for p in sub])
