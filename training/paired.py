@@ -179,19 +179,10 @@ def paired_comparison(rows: list[dict], controller: str, reference: str, curable
 
 
 def paired_markdown(comparisons: list[dict]) -> str:
-    """One table row per comparison."""
-    from .evaluate import _ci
+    """One table row per comparison (:func:`training.report.paired_table`)."""
+    from .report import paired_table
 
-    lines = ["| controller | against | pairs | wins / ties / losses | median ratio [95% CI] | where the reference > 0.2: "
-             "pairs, median ratio, brought < 0.2 | twist-offs (controller / reference) | not paired |",
-             "|---|---|---|---|---|---|---|---|"]
-    for c in comparisons:
-        s2 = c["reference_above_0_2"]
-        lines.append(f"| {c['controller']} | {c['reference']} | {c['pairs']} | {c['wins']} / {c['ties']} / "
-                     f"{c['losses']} | {_ci(c['median_ratio'], c['median_ratio_ci'])} | {s2['pairs']}, "
-                     f"{_ci(s2['median_ratio'], s2['median_ratio_ci'])}, {s2['brought_below_0_2']} | "
-                     f"{c['failures']} / {c['reference_failures']} | {c['left_out']} |")
-    return "\n".join(lines) + "\n"
+    return paired_table({"paired": comparisons})
 
 
 def sliding_ssi(time_s, bit_speed_rad_s, window_s: float = SUPPRESS_WINDOW_S, min_mean: float | None = None):
