@@ -44,6 +44,8 @@ N_DESCRIPTORS = 4
 N_ACTIONS = 3
 WOB_TRIM = 0.15
 KI_RATIO = 2.0
+SPEED_FILTER_S = 5.0
+SPEED_HOLD_LIMIT_RAD_S = 10.0 * 2.0 * math.pi / 60.0
 
 
 def n_features(history: int = HISTORY) -> int:
@@ -148,7 +150,7 @@ class ScheduleLoop:
     :meth:`start` new episodes, :meth:`act` once per control step (env actions), :meth:`schedule`
     at the end of each hold (new gains and trim from the policy's actions)."""
 
-    def __init__(self, env, n: int, hold_s: float = HOLD_S, history: int = HISTORY):
+    def __init__(self, env, n: int, hold_s: float = HOLD_S, history: int = HISTORY, speed_hold_s: float | None = None):
         u = unwrap_env(env)
         if u.control_mode != "torque":
             raise ValueError(f"the gain schedule needs control_mode='torque', got {u.control_mode!r}")
@@ -166,6 +168,14 @@ class ScheduleLoop:
         self.features = ScheduleFeatures(self.n, history)
         self._start = np.ones(self.n, dtype=bool)
         self.step_in_hold = 0
+        # the speed hold: a slow integral on the mean surface speed error moves Z-Torque's speed
+        # command, so that the mean speed stays at the set point whatever gains the policy picks
+        # (time constant speed_hold_s; the error is low-passed over SPEED_FILTER_S first)
+        if speed_hold_s is not None and not (math.isfinite(speed_hold_s) and speed_hold_s > 0):
+            raise ValueError(f"speed_hold_s must be a finite number > 0 s (or None), got {speed_hold_s!r}")
+        self.speed_hold_s = speed_hold_s
+        self.speed_error = np.zeros(self.n)
+        self.law.speed_offset = np.zeros(self.n)
 
     def start(self, rows, pipe_length_m, rpm, wob_n, action) -> None:
         """New episodes in ``rows`` on strings of ``pipe_length_m`` at the set points, with the
@@ -184,6 +194,8 @@ class ScheduleLoop:
         self.trim[rows] = trim
         self.features.start(rows, lengths, omega0, rpm, wob_n, act)
         self._start[rows] = True
+        self.speed_error[rows] = 0.0
+        self.law.speed_offset[rows] = 0.0
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """Env actions (n, 2) for the observations (n, n_obs) of one control step; records the
@@ -192,8 +204,14 @@ class ScheduleLoop:
         action, _ = law.predict(obs, episode_start=self._start)
         self._start[:] = False
         action[:, 1] = np.clip(self.trim / law.wob_trim, -1.0, 1.0)
-        speed_set, _ = law.set_points(obs)
-        self.features.add(law.surface_speed(obs), speed_set, law.surface_torque(obs))
+        target = law.target_speed(obs)
+        w = law.surface_speed(obs)
+        self.features.add(w, target, law.surface_torque(obs))
+        if self.speed_hold_s is not None:
+            dt = law.control_dt_s
+            self.speed_error += (dt / SPEED_FILTER_S) * (w - target - self.speed_error)
+            self.law.speed_offset = np.clip(self.law.speed_offset - (dt / self.speed_hold_s) * self.speed_error,
+                                            -SPEED_HOLD_LIMIT_RAD_S, SPEED_HOLD_LIMIT_RAD_S)
         return action
 
     def schedule(self, policy_action) -> None:
@@ -233,6 +251,7 @@ class ScheduledZTorque(Controller):
 
             policy = load_schedule_policy(policy)
         self.policy = policy
+        self.speed_hold_s = (getattr(policy, "meta", None) or {}).get("speed_hold_s")
         self.pipe_length_m = float(self.scenario["pipe_length_m"])
         self.hold_s, self.history = float(hold_s), int(history)
         self._loop = None
@@ -240,7 +259,7 @@ class ScheduledZTorque(Controller):
 
     def _new_loop(self, obs: np.ndarray) -> None:
         n = obs.shape[0]
-        self._loop = ScheduleLoop(self.env, n, self.hold_s, self.history)
+        self._loop = ScheduleLoop(self.env, n, self.hold_s, self.history, self.speed_hold_s)
         speed = self.target_speed(obs)
         wob = self.target_wob(obs)
         self._loop.start(np.arange(n), self.pipe_length_m, speed / RPM, wob, np.zeros(N_ACTIONS))

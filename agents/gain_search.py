@@ -94,6 +94,14 @@ class RowZTorque(ZTorque):
         if np.any(self.ki <= 0) or np.any(self.kp <= 0) or np.any(self.impedance <= 0):
             raise ValueError("RowZTorque gains must be > 0 (impedance, kp, ki)")
 
+    speed_offset = None  # (n,) rad/s added to the speed set point (a gain schedule's speed hold), or None
+
+    def set_points(self, obs):
+        speed, wob = super().set_points(obs)
+        if self.speed_offset is not None:
+            speed = speed + self.speed_offset
+        return speed, wob
+
     def _core(self, memory, w_dev, torque, dt):
         if np.ndim(self.highpass_rad_s) == 0:
             return super()._core(memory, w_dev, torque, dt)

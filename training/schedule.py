@@ -91,7 +91,7 @@ def _vec_env_base():
 
 def make_schedule_vec_env(n_envs: int = 64, seed: int = 0, distribution: TrainingDistribution | None = None,
                           reward: ScheduleReward | None = None, scenarios: list | None = None,
-                          env_id: str = ENV_ID, env_kwargs: dict | None = None):
+                          env_id: str = ENV_ID, env_kwargs: dict | None = None, speed_hold_s: float | None = None):
     """An SB3 ``VecEnv`` of ``n_envs`` gain-schedule episodes (see the module docstring).
     ``scenarios``: fixed scenarios, one per row, replayed at every reset (validation) instead
     of draws from ``distribution``."""
@@ -113,7 +113,7 @@ def make_schedule_vec_env(n_envs: int = 64, seed: int = 0, distribution: Trainin
             self.envs = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point",
                                      autoreset_mode="disabled", **kw)
             self.u = self.envs.unwrapped
-            self.loop = ScheduleLoop(self.u, n_envs, HOLD_S, HISTORY)
+            self.loop = ScheduleLoop(self.u, n_envs, HOLD_S, HISTORY, speed_hold_s)
             self.holds = int(round(EPISODE_S / HOLD_S))
             obs_space = spaces.Box(-np.inf, np.inf, (n_features(HISTORY),), dtype=np.float32)
             act_space = spaces.Box(-1.0, 1.0, (N_ACTIONS,), dtype=np.float32)
@@ -313,7 +313,8 @@ most strings, so that training starts from a working Z-Torque)."""
 
 
 def train(timesteps: int = 1_500_000, n_envs: int = 64, seed: int = 0, out: str = "models/schedule_SetPoint-v1",
-          eval_every: int = 100_000, minutes: float | None = 45.0, log=print, init_gains=INIT_GAINS) -> dict:
+          eval_every: int = 100_000, minutes: float | None = 45.0, log=print, init_gains=INIT_GAINS,
+          speed_hold_s: float | None = None) -> dict:
     """Train (see the module docstring); returns the training record (also in schedule.json).
     ``init_gains``: (Z / zeta, kp / kp_max) of the initial policy's mean action (the bias of its
     action layer), or None for SB3's (action 0: Z = 5.7 zeta, kp = 0.35 kp_max)."""
@@ -325,9 +326,9 @@ def train(timesteps: int = 1_500_000, n_envs: int = 64, seed: int = 0, out: str 
 
     torch.set_num_threads(1)
     t0 = time.perf_counter()
-    venv = make_schedule_vec_env(n_envs, seed)
+    venv = make_schedule_vec_env(n_envs, seed, speed_hold_s=speed_hold_s)
     val_scen = validation_scenarios()
-    val_env = make_schedule_vec_env(len(val_scen), seed=10_000, scenarios=val_scen)
+    val_env = make_schedule_vec_env(len(val_scen), seed=10_000, scenarios=val_scen, speed_hold_s=speed_hold_s)
     net_arch = [64, 64]
     hyper = dict(n_steps=64, batch_size=512, n_epochs=10, gamma=0.95, gae_lambda=0.9, learning_rate=3e-4,
                  clip_range=0.2, ent_coef=0.0, max_grad_norm=0.5)
@@ -338,7 +339,7 @@ def train(timesteps: int = 1_500_000, n_envs: int = 64, seed: int = 0, out: str 
 
         with torch.no_grad():
             model.policy.action_net.bias.copy_(torch.as_tensor(action_of_gains(*init_gains), dtype=torch.float32))
-    record = {"env_id": ENV_ID, "init_gains": None if init_gains is None else list(init_gains), "hold_s": HOLD_S, "history": HISTORY, "net_arch": net_arch, "seed": seed,
+    record = {"env_id": ENV_ID, "speed_hold_s": speed_hold_s, "init_gains": None if init_gains is None else list(init_gains), "hold_s": HOLD_S, "history": HISTORY, "net_arch": net_arch, "seed": seed,
               "n_envs": n_envs, "ppo": hyper, "distribution": asdict(TrainingDistribution()),
               "reward": asdict(ScheduleReward()), "validation": val_scen, "evaluations": [],
               "numerics": numerics_record()}
@@ -400,6 +401,9 @@ def main(argv=None) -> int:
     p.add_argument("--init-gains", type=float, nargs=2, default=list(INIT_GAINS), metavar=("Z_OVER_ZETA", "KP_OVER_KP_MAX"),
                    help="the initial policy's gains (default 3 0.9)")
     p.add_argument("--no-init-gains", action="store_true", help="start from SB3's initial policy (action 0)")
+    p.add_argument("--speed-hold-s", type=float, default=None, metavar="S",
+                   help="hold the mean surface speed at the set point with a slow integral of time constant S "
+                        "(default: none, as the shipped schedule)")
     args = p.parse_args(argv)
     for name in ("timesteps", "n_envs", "eval_every"):
         if getattr(args, name) < 1:
@@ -412,8 +416,10 @@ def main(argv=None) -> int:
     z, kp = args.init_gains
     if not (math.isfinite(z) and 1.0 <= z <= 32.0 and math.isfinite(kp) and 0.125 <= kp <= 1.0):
         p.error(f"--init-gains must be Z/zeta in [1, 32] and kp/kp_max in [0.125, 1], got {args.init_gains}")
+    if args.speed_hold_s is not None and not (math.isfinite(args.speed_hold_s) and args.speed_hold_s > 0):
+        p.error(f"--speed-hold-s must be > 0, got {args.speed_hold_s}")
     rec = train(args.timesteps, args.n_envs, args.seed, args.out, args.eval_every, args.minutes, log,
-                None if args.no_init_gains else (z, kp))
+                None if args.no_init_gains else (z, kp), args.speed_hold_s)
     print(json.dumps({"timesteps": rec["timesteps"], "wall_s": rec["wall_s"],
                       "best": min((e["mean_ssi"] for e in rec["evaluations"]), default=None)}))
     return 0
