@@ -114,3 +114,23 @@ def test_schedule_observation_and_policy_calls():
     assert seen[0][0, -7] == pytest.approx(1.0)  # pipe length / 2000 m
     with pytest.raises(ValueError, match="policy"):
         ScheduledZTorque(env)
+
+
+def test_speed_hold_moves_the_speed_command_against_a_persistent_error():
+    from agents.gain_schedule import SPEED_HOLD_LIMIT_RAD_S, ScheduleLoop
+    from agents.base import OBS_SURFACE_SPEED
+
+    env = gym.make("DrillEnv/SetPointSurface-v1", **KW)
+    obs, _ = env.reset(seed=0, options=SCENARIO)
+    loop = ScheduleLoop(env, 1, speed_hold_s=10.0)
+    loop.start([0], 1000.0, 110.0, 100e3, np.zeros(N_ACTIONS))
+    law = loop.law
+    fast = np.array(obs, dtype=np.float64)[None, :].copy()
+    fast[0, OBS_SURFACE_SPEED] = law.target_speed(fast)[0] * 1.05 / law.speed_nom  # 5 % above the set point
+    for _ in range(500):  # 10 s
+        loop.act(fast)
+    assert -SPEED_HOLD_LIMIT_RAD_S <= law.speed_offset[0] < -1e-3
+    speed, _ = law.set_points(fast)
+    assert speed[0] == pytest.approx(law.target_speed(fast)[0] + law.speed_offset[0])
+    with pytest.raises(ValueError, match="speed_hold_s"):
+        ScheduleLoop(env, 1, speed_hold_s=0.0)
