@@ -107,3 +107,12 @@ def test_trial_id_trains_with_the_trials_hyperparameters(tmp_path):
     config = yaml.safe_load((run / "config.yml").read_text())
     assert config["hyperparams_source"]["trial_id"] == 0
     assert config["hyperparams"]["batch_size"] == model.batch_size and config["hyperparams"]["learning_starts"] == 8
+
+
+def test_running_the_library_module_says_where_the_commands_are():
+    """Issue 25 item 7: python -m training.sweep no longer does nothing and exits 0."""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-m", "training.sweep"], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and "training.train --optimize" in done.stderr

@@ -1096,3 +1096,16 @@ def test_bad_reset_option(envs3):
         envs3.reset(options={"gravity": 1.0})
     with pytest.raises(ValueError, match="damping_ratio"):
         envs3.reset(options={"damping_ratio": 2.0})
+
+
+def test_step_after_close_is_refused():
+    """Issue 25 item 7: a closed native vector env refuses step() with a clear error."""
+    import gymnasium as gym
+    import numpy as np
+    import pytest
+
+    envs = gym.make_vec("DrillEnv/SetPoint-v1", num_envs=2, vectorization_mode="vector_entry_point")
+    envs.reset(seed=0)
+    envs.close()
+    with pytest.raises(RuntimeError, match="closed"):
+        envs.step(np.zeros((2, 2), dtype=np.float32))

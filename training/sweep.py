@@ -156,3 +156,11 @@ def run_seeds(algo: str, env_id: str, n_seeds: int, first_seed: int = 0, storage
         if verbose:
             print(f"seed {seed}: value {value:.2f} ({run})", flush=True)
     return study
+
+
+if __name__ == "__main__":  # a library module: say where its commands are
+    print("training.sweep is a library (Optuna storages, multi-seed runs); run it through\n"
+          "  python -m training.train --optimize ...   (RL Zoo's hyperparameter search)\n"
+          "  python -m training.train --seeds K ...    (K seeds, shared by the workers of one --storage)",
+          file=sys.stderr)
+    raise SystemExit(2)

@@ -159,6 +159,8 @@ class StickSlipVectorEnv(ParamsView, VectorEnv):
 
     # ------------------------------------------------------------------ step
     def step(self, actions):
+        if self.closed:
+            raise RuntimeError("step() on a closed vector env (make a new one)")
         if not np.all(self._started):
             raise RuntimeError("call reset() before step() (every sub-env must have been reset)")
         a = check_actions(actions, self.num_envs)
