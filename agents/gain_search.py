@@ -99,7 +99,8 @@ class RowZTorque(ZTorque):
     def set_points(self, obs):
         speed, wob = super().set_points(obs)
         if self.speed_offset is not None:
-            speed = speed + self.speed_offset
+            rows = self._rows_of(obs)  # a subset of rows starting their episodes, or all of them
+            speed = speed + (self.speed_offset if rows is None else self.speed_offset[rows])
         return speed, wob
 
     def _core(self, memory, w_dev, torque, dt):

@@ -134,3 +134,20 @@ def test_speed_hold_moves_the_speed_command_against_a_persistent_error():
     assert speed[0] == pytest.approx(law.target_speed(fast)[0] + law.speed_offset[0])
     with pytest.raises(ValueError, match="speed_hold_s"):
         ScheduleLoop(env, 1, speed_hold_s=0.0)
+
+
+def test_row_law_restarts_a_subset_of_rows_with_a_speed_offset():
+    """A partial episode start (a row that twisted off) with per-row speed offsets: the restarted
+    rows take their own offsets."""
+    from agents.gain_search import RowZTorque
+
+    envs = gym.make_vec("DrillEnv/SetPoint-v1", num_envs=3, vectorization_mode="vector_entry_point", **KW)
+    obs, _ = envs.reset(seed=0)
+    law = RowZTorque(envs, None, None, [1e3] * 3, [4e4] * 3, [8e4] * 3, [0.3] * 3)
+    law.speed_offset = np.array([0.0, 0.5, -0.5])
+    law.predict(obs, episode_start=np.ones(3, dtype=bool))
+    a, _ = law.predict(obs, episode_start=np.array([False, True, False]))
+    assert a.shape == (3, 2) and np.all(np.isfinite(a))
+    speed, _ = law.set_points(obs)
+    np.testing.assert_allclose(speed - law.target_speed(obs), law.speed_offset)
+    envs.close()
