@@ -18,6 +18,8 @@ DEFAULT = "models/schedule_SetPoint-v1/benchmark/results.json"
 LABELS = {
     "schedule:models/schedule_SetPoint-v1": "learned gain schedule (shipped)",
     "schedule:models/schedule_SetPoint-v1-first": "learned gain schedule, first training run",
+    "schedule:models/schedule_SetPoint-v1-hold": "learned gain schedule with the speed hold",
+    "schedule:models/schedule_SetPoint-v1-nohold": "learned gain schedule without the speed hold",
     "z-torque-searched": "Z-Torque, gains searched in simulation (reference)",
     "z-torque": "Z-Torque, tuned on the linear model",
     "z-torque-nominal": "Z-Torque, nominal gains",
