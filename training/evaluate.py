@@ -83,7 +83,8 @@ from drill_env.determinism import numerics_record
 from drill_env.metrics import drilling_metrics
 
 from .paired import paired_comparison, paired_markdown, suppression_metrics
-from .suites import HELDOUT, QUICK, SCENARIO_KEYS, SUITES, Scenario, ScenarioError, parse_scenario
+from .suites import (HELDOUT, QUICK, SCENARIO_KEYS, SUITES, Scenario, ScenarioError, parse_scenario,
+                     scenarios_from_args)
 
 RPM = 2.0 * math.pi / 60.0
 DEFAULT_ENV = "DrillEnv/SetPoint-v1"
@@ -1229,14 +1230,7 @@ def main(argv=None) -> int:
     unknown = [c for c in args.controllers if c not in CONTROLLERS]
     if unknown:
         parser.error(f"unknown controller(s) {unknown}; known: {sorted(CONTROLLERS)}")
-    scenarios = []
-    for spec in args.scenario:
-        try:
-            scenarios.append(parse_scenario(spec))
-        except ScenarioError as exc:
-            parser.error(f"--scenario {spec!r}: {exc}")
-    if args.suite is not None or not scenarios:
-        scenarios = list(SUITES[args.suite or "heldout"]) + scenarios
+    scenarios = scenarios_from_args(parser, args.scenario, args.suite)
     if not (math.isfinite(args.duration_s) and args.duration_s > 0):
         parser.error(f"--duration-s must be > 0, got {args.duration_s!r}")
     if not (math.isfinite(args.settle_s) and 0 <= args.settle_s < args.duration_s):

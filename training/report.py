@@ -14,6 +14,8 @@ import argparse
 import json
 import math
 
+from .evaluate import _ci, _f  # the benchmark's own number formats
+
 DEFAULT = "models/schedule_SetPoint-v1/benchmark/results.json"
 LABELS = {
     "schedule:models/schedule_SetPoint-v1": "learned gain schedule (shipped)",
@@ -29,20 +31,6 @@ LABELS = {
 }
 SCENARIO_COLUMNS = ("z-torque-searched", "schedule:models/schedule_SetPoint-v1", "z-torque", "z-torque-nominal",
                     "fixed-speed")
-
-
-def _f(x, d: int = 3) -> str:
-    if x is None:
-        return "-"
-    if isinstance(x, float) and math.isinf(x):
-        return "fail"
-    if isinstance(x, float) and math.isnan(x):
-        return "-"
-    return f"{x:.{d}f}"
-
-
-def _ci(m, c, d: int = 3) -> str:
-    return f"{_f(m, d)} [{_f(c[0], d)}, {_f(c[1], d)}]"
 
 
 def label(name: str) -> str:

@@ -25,7 +25,7 @@ import time
 from agents.gain_search import (DEFAULT_TABLE, GainSearchConfig, load_table, search_inputs, search_key,
                                 search_z_torque_gains, write_table)
 
-from .suites import SUITES, ScenarioError, parse_scenario
+from .suites import SUITES, scenarios_from_args
 
 CONTROLLER = "z-torque-searched"
 
@@ -127,14 +127,7 @@ def main(argv=None) -> int:
             parser.exit(2, f"search_gains: error: {exc}\n")
         print(json.dumps({"checked": args.check, "differ": differ}))
         return 1 if differ else 0
-    scenarios = []
-    for spec in args.scenario:
-        try:
-            scenarios.append(parse_scenario(spec))
-        except ScenarioError as exc:
-            parser.error(f"--scenario {spec!r}: {exc}")
-    if args.suite is not None or not scenarios:
-        scenarios = list(SUITES[args.suite or "heldout"]) + scenarios
+    scenarios = scenarios_from_args(parser, args.scenario, args.suite)
     t0 = time.perf_counter()
     try:
         with contextlib.redirect_stdout(sys.stderr):

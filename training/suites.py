@@ -214,6 +214,20 @@ the ROP-task policy under the fixed protocol (``--env DrillEnv/StickSlip-v0``)."
 SUITES = {"heldout": HELDOUT, "quick": QUICK, "rop7": ROP_TASK}
 
 
+def scenarios_from_args(parser, specs, suite: str | None) -> list:
+    """The scenarios of a command line: the ``--scenario`` specs (``parser.error`` names a bad
+    one), after the ``--suite`` (``heldout`` when neither is given)."""
+    scenarios = []
+    for spec in specs:
+        try:
+            scenarios.append(parse_scenario(spec))
+        except ScenarioError as exc:
+            parser.error(f"--scenario {spec!r}: {exc}")
+    if suite is not None or not scenarios:
+        scenarios = list(SUITES[suite or "heldout"]) + scenarios
+    return scenarios
+
+
 # ------------------------------------------------------------------------ RGD formations
 FORMATION_KEYS = ("intrinsic_specific_energy_pa", "contact_strength_pa", "contact_friction_coefficient",
                   "cutting_force_ratio", "wearflat_length_m")
